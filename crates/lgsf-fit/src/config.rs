@@ -1,0 +1,298 @@
+//! `FitConfig`: every hyperparameter of the method in one plain struct, with presets.
+
+use serde::{Deserialize, Serialize};
+
+/// What a fit produces beyond the fitted field.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Task {
+    /// Oriented outward unit normals for every input point (`normals.ply`).
+    Normals,
+    /// Every input point projected onto the fitted surface (`denoised.ply`).
+    Denoise,
+    /// The zero level set as a triangle mesh (`mesh.ply`, optionally `mesh.obj`).
+    Mesh,
+}
+
+/// Named hyperparameter sets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Preset {
+    /// The paper's schedule: 8x256 network, 5,000 + 2,500 points per step, 20,000 steps.
+    Paper,
+    /// The measured best accuracy-per-CPU-second trade-off (see BENCHMARKS.md).
+    Default,
+    /// A cheaper budget for previews (see BENCHMARKS.md).
+    Fast,
+    /// A few hundred steps of a small network: for tests and smoke checks only.
+    Tiny,
+}
+
+impl std::str::FromStr for Preset {
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        serde_json::from_value(serde_json::Value::String(s.to_owned()))
+            .map_err(|_| ConfigError(format!("unknown preset `{s}` (expected paper, default, fast or tiny)")))
+    }
+}
+
+/// An invalid configuration, with a message naming the offending field.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("invalid fit configuration: {0}")]
+pub struct ConfigError(pub String);
+
+/// All hyperparameters of a fit. Defaults are the paper's values (method.md), except where
+/// a preset says otherwise; every field is also a CLI flag and a JSON override.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FitConfig {
+    /// Outputs to produce.
+    pub tasks: Vec<Task>,
+    /// Hidden layers of the MLP (paper: 8).
+    pub hidden_layers: usize,
+    /// Width of every hidden layer (paper: 256).
+    pub hidden_width: usize,
+    /// The input is concatenated (and the sum scaled by 1/sqrt 2) before this hidden layer
+    /// (paper: hidden_layers / 2 = 4). 0 disables the skip.
+    pub skip_layer: usize,
+    /// Bias of the output layer at initialisation, i.e. the radius of the initial sphere
+    /// (positive inside; paper 0.5). Presets other than `paper` use 0.9, which encloses the
+    /// whole normalized bounding box: every point then starts inside, and open surfaces
+    /// (scans, patches) get one consistent orientation instead of flipping near their rims.
+    pub init_radius: f32,
+    /// xi: sigma_i is the distance to the xi-th nearest neighbour (paper: 25 for 100K points).
+    pub dis_k: usize,
+    /// Base scale of the query noise; multiplied by max(1, sqrt(N / 20000)) (paper: 0.15).
+    pub query_scale: f64,
+    /// Target size of the query set Q; copies = clamp(floor(query_pool / N), 1, 10 if N >= 100K).
+    pub query_pool: usize,
+    /// K: nearest raw points kept per query for the multi-scale L_v (scales {1, K/2, K}; paper 8).
+    pub knn_k: usize,
+    /// Clouds larger than this are subsampled for fitting (paper: 300,000).
+    pub max_fit_points: usize,
+    /// Queries q drawn per step (paper: 5,000).
+    pub queries_per_step: usize,
+    /// Raw points p drawn per step (paper: 2,500).
+    pub points_per_step: usize,
+    /// Weight of f(q')^2 in L_sd (paper: 10).
+    pub sd_projected_weight: f32,
+    /// lambda1, weight of L_d (paper: one of 0.05, 0.1, 0.3).
+    pub lambda_d: f32,
+    /// lambda2, weight of L_n (paper: 0.01).
+    pub lambda_n: f32,
+    /// rho in the L_n confidence weight exp(-rho |f(q)|) (paper: 60).
+    pub rho: f32,
+    /// Adam learning rate at the end of warm-up (paper: 1e-3).
+    pub learning_rate: f64,
+    /// Adam beta1.
+    pub adam_beta1: f64,
+    /// Adam beta2.
+    pub adam_beta2: f64,
+    /// Adam epsilon.
+    pub adam_eps: f64,
+    /// Training steps (paper: 20,000).
+    pub max_iter: usize,
+    /// Linear warm-up steps before the half-cosine decay (paper: 10,000).
+    pub warm_up: usize,
+    /// kappa: neighbours in P u Q aggregated into each normal (Eq. 12; paper 8).
+    pub kappa: usize,
+    /// theta in degrees for the angular weight of Eq. 12 (paper: 15, i.e. pi/12).
+    pub theta_deg: f64,
+    /// Refits on the denoised cloud after the first projection.
+    pub denoise_rounds: usize,
+    /// Marching-cubes cells along the longest side of the padded bounding box.
+    pub mesh_resolution: usize,
+    /// Padding of the normalized bounding box for meshing (paper: 0.05).
+    pub mesh_padding: f64,
+    /// Also write `mesh.obj` next to `mesh.ply`.
+    pub mesh_obj: bool,
+    /// Seed of every random choice; same seed and thread count give identical output.
+    pub seed: u64,
+    /// Threads for this fit (0 = all cores).
+    pub threads: usize,
+    /// Report progress every this many training steps (cancellation is checked every step).
+    pub progress_every: usize,
+}
+
+impl Default for FitConfig {
+    fn default() -> Self {
+        Self::preset(Preset::Default)
+    }
+}
+
+impl FitConfig {
+    /// The paper's hyperparameters (method.md), unchanged.
+    pub fn paper() -> Self {
+        Self {
+            tasks: vec![Task::Normals, Task::Denoise, Task::Mesh],
+            hidden_layers: 8,
+            hidden_width: 256,
+            skip_layer: 4,
+            init_radius: 0.5,
+            dis_k: 25,
+            query_scale: 0.15,
+            query_pool: 1_000_000,
+            knn_k: 8,
+            max_fit_points: 300_000,
+            queries_per_step: 5_000,
+            points_per_step: 2_500,
+            sd_projected_weight: 10.0,
+            lambda_d: 0.1,
+            lambda_n: 0.01,
+            rho: 60.0,
+            learning_rate: 1e-3,
+            adam_beta1: 0.9,
+            adam_beta2: 0.999,
+            adam_eps: 1e-8,
+            max_iter: 20_000,
+            warm_up: 10_000,
+            kappa: 8,
+            theta_deg: 15.0,
+            denoise_rounds: 0,
+            mesh_resolution: 256,
+            mesh_padding: 0.05,
+            mesh_obj: false,
+            seed: 0,
+            threads: 0,
+            progress_every: 10,
+        }
+    }
+
+    /// The configuration of a named preset.
+    pub fn preset(preset: Preset) -> Self {
+        let paper = Self::paper();
+        let ours = Self { init_radius: 0.9, ..paper.clone() };
+        match preset {
+            Preset::Paper => paper,
+            Preset::Default => Self { max_iter: 2_000, warm_up: 200, learning_rate: 2e-3, ..ours },
+            Preset::Fast => Self {
+                hidden_layers: 4,
+                skip_layer: 2,
+                max_iter: 1_000,
+                warm_up: 100,
+                learning_rate: 2e-3,
+                ..ours.clone()
+            },
+            Preset::Tiny => Self {
+                hidden_layers: 4,
+                hidden_width: 64,
+                skip_layer: 2,
+                queries_per_step: 1_000,
+                points_per_step: 500,
+                max_iter: 300,
+                warm_up: 30,
+                learning_rate: 3e-3,
+                query_pool: 100_000,
+                mesh_resolution: 64,
+                ..ours
+            },
+        }
+    }
+
+    /// Resolves API/CLI parameters: `{"preset": "fast", "tasks": [...], <any field>: value}`.
+    /// Starts from the preset (default: `default`), applies every other key as a field
+    /// override, rejects unknown keys and invalid values.
+    pub fn from_params(params: &serde_json::Value) -> Result<Self, ConfigError> {
+        let obj = match params {
+            serde_json::Value::Null => return Ok(Self::default()),
+            serde_json::Value::Object(obj) => obj,
+            _ => return Err(ConfigError("params must be a JSON object".into())),
+        };
+        let preset = match obj.get("preset") {
+            None | Some(serde_json::Value::Null) => Preset::Default,
+            Some(serde_json::Value::String(s)) => s.parse()?,
+            Some(other) => return Err(ConfigError(format!("preset must be a string, got {other}"))),
+        };
+        let mut merged = serde_json::to_value(Self::preset(preset)).expect("config serializes");
+        let target = merged.as_object_mut().expect("config is an object");
+        for (key, value) in obj {
+            if key == "preset" {
+                continue;
+            }
+            if !target.contains_key(key) {
+                return Err(ConfigError(format!("unknown parameter `{key}`")));
+            }
+            target.insert(key.clone(), value.clone());
+        }
+        let config: Self = serde_json::from_value(merged).map_err(|e| ConfigError(e.to_string()))?;
+        config.validate()?;
+        Ok(config)
+    }
+
+    /// Checks ranges and consistency of every field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let fail = |msg: &str| Err(ConfigError(msg.to_owned()));
+        if self.tasks.is_empty() {
+            return fail("tasks must name at least one of normals, denoise, mesh");
+        }
+        if self.hidden_layers < 1 || self.hidden_layers > 32 {
+            return fail("hidden_layers must be in 1..=32");
+        }
+        if self.hidden_width < 8 || self.hidden_width > 2048 {
+            return fail("hidden_width must be in 8..=2048");
+        }
+        if self.skip_layer >= self.hidden_layers {
+            return fail("skip_layer must be below hidden_layers (0 disables it)");
+        }
+        if self.dis_k < 1 || self.knn_k < 1 || self.kappa < 1 {
+            return fail("dis_k, knn_k and kappa must be at least 1");
+        }
+        if self.queries_per_step < 1 || self.points_per_step < 1 || self.max_iter < 1 {
+            return fail("queries_per_step, points_per_step and max_iter must be at least 1");
+        }
+        if self.warm_up > self.max_iter {
+            return fail("warm_up must not exceed max_iter");
+        }
+        if !(self.learning_rate > 0.0 && self.learning_rate < 1.0) {
+            return fail("learning_rate must be in (0, 1)");
+        }
+        if !(self.query_scale > 0.0) || !(self.theta_deg > 0.0 && self.theta_deg < 180.0) {
+            return fail("query_scale must be positive and theta_deg in (0, 180)");
+        }
+        if self.mesh_resolution < 8 || self.mesh_resolution > 1024 {
+            return fail("mesh_resolution must be in 8..=1024");
+        }
+        if self.max_fit_points < 32 || self.query_pool < 1 {
+            return fail("max_fit_points must be at least 32 and query_pool at least 1");
+        }
+        if self.progress_every < 1 {
+            return fail("progress_every must be at least 1");
+        }
+        Ok(())
+    }
+
+    /// True when `task` is requested.
+    pub fn wants(&self, task: Task) -> bool {
+        self.tasks.contains(&task)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn paper_preset_matches_method_md() {
+        let c = FitConfig::preset(Preset::Paper);
+        assert_eq!((c.hidden_layers, c.hidden_width, c.skip_layer), (8, 256, 4));
+        assert_eq!((c.queries_per_step, c.points_per_step), (5_000, 2_500));
+        assert_eq!((c.max_iter, c.warm_up), (20_000, 10_000));
+        assert_eq!((c.lambda_n, c.rho, c.kappa), (0.01, 60.0, 8));
+        c.validate().unwrap();
+    }
+
+    #[test]
+    fn params_override_fields_and_reject_unknown_keys() {
+        let c = FitConfig::from_params(&serde_json::json!({"preset": "fast", "max_iter": 7, "warm_up": 2,
+            "tasks": ["normals"]}))
+        .unwrap();
+        assert_eq!(c.max_iter, 7);
+        assert_eq!(c.tasks, vec![Task::Normals]);
+        assert_eq!(c.hidden_layers, FitConfig::preset(Preset::Fast).hidden_layers);
+        let err = FitConfig::from_params(&serde_json::json!({"max_iters": 7})).unwrap_err();
+        assert!(err.0.contains("max_iters"), "{err}");
+        assert!(FitConfig::from_params(&serde_json::json!({"preset": "slow"})).is_err());
+        assert!(FitConfig::from_params(&serde_json::json!({"max_iter": 0})).is_err());
+        assert!(FitConfig::from_params(&serde_json::json!({"tasks": ["paint"]})).is_err());
+    }
+}

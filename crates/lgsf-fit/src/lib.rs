@@ -1,0 +1,150 @@
+//! lgsf-fit owns the method of the paper: the per-cloud MLP signed-distance field, its
+//! hand-derived forward / spatial-gradient / reverse passes, the four loss terms, the Adam
+//! training loop, normal aggregation (Eq. 12), denoising and mesh extraction.
+//!
+//! Threading: a fit runs on the calling thread and uses a private rayon pool of
+//! `FitConfig::threads` threads for matrix products and per-point work; nothing is global,
+//! so several fits can run side by side. Progress is reported through a callback and
+//! cancellation is a shared flag checked every training step.
+
+mod config;
+mod linalg;
+pub mod bench;
+mod inference;
+pub mod losses;
+pub mod network;
+mod pipeline;
+mod progress;
+pub mod train;
+#[cfg(test)]
+mod reference_tests;
+
+pub use config::{ConfigError, FitConfig, Preset, Task};
+pub use progress::{CancelToken, Progress, ProgressFn, Stage};
+
+use lgsf_io::{PointCloud, TriangleMesh};
+use serde::Serialize;
+
+/// Why a fit did not produce output.
+#[derive(Debug, thiserror::Error)]
+pub enum FitError {
+    /// The cloud cannot be fitted (too few points, degenerate); the message says why.
+    #[error("invalid input: {0}")]
+    InvalidInput(String),
+    /// The configuration is invalid.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The cancel token was set.
+    #[error("fit canceled")]
+    Canceled,
+    /// Writing artifacts failed.
+    #[error("writing results: {0}")]
+    Io(#[from] std::io::Error),
+}
+
+/// Everything a fit produced, in the input's coordinates and order.
+#[derive(Debug, Clone)]
+pub struct FitOutput {
+    /// Outward unit normals, one per input point.
+    pub normals: Vec<[f32; 3]>,
+    /// The input cloud projected onto the fitted surface, with normals (task `denoise`).
+    pub denoised: Option<PointCloud>,
+    /// The zero level set (task `mesh`).
+    pub mesh: Option<TriangleMesh>,
+    /// Sizes, configuration, timings and final losses.
+    pub summary: FitSummary,
+}
+
+/// A short machine-readable record of a fit (written as `summary.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct FitSummary {
+    /// Input points.
+    pub input_points: usize,
+    /// Points used for fitting (after subsampling).
+    pub fit_points: usize,
+    /// Size of the query set Q.
+    pub query_points: usize,
+    /// The configuration used.
+    pub config: FitConfig,
+    /// Seconds per stage, in order.
+    pub stage_seconds: Vec<(Stage, f64)>,
+    /// Loss terms averaged over the last steps of the final round.
+    pub final_loss: LossTerms,
+}
+
+/// The loss terms of one step (or their average over several).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct LossTerms {
+    /// L_sd.
+    pub sd: f64,
+    /// L_v (multi-scale).
+    pub v: f64,
+    /// L_d (before lambda1).
+    pub d: f64,
+    /// L_n (before lambda2).
+    pub n: f64,
+    /// L = L_sd + L_v + lambda1 L_d + lambda2 L_n.
+    pub total: f64,
+}
+
+/// Fits the field to `cloud` and produces what `config.tasks` asks for.
+pub fn fit(
+    cloud: &PointCloud,
+    config: &FitConfig,
+    progress: ProgressFn<'_>,
+    cancel: &CancelToken,
+) -> Result<FitOutput, FitError> {
+    config.validate()?;
+    lgsf_io::validate_cloud(cloud, "input").map_err(|e| FitError::InvalidInput(e.to_string()))?;
+    let threads = if config.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { config.threads };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .thread_name(|i| format!("lgsf-fit-{i}"))
+        .build()
+        .map_err(|e| FitError::Io(std::io::Error::other(e)))?;
+    pool.install(|| pipeline::run(cloud, config, progress, cancel))
+}
+
+/// One file a fit wrote into its output directory.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct Artifact {
+    /// File name inside the directory (`normals.ply`, `denoised.ply`, `mesh.ply`, `mesh.obj`, `summary.json`).
+    pub name: String,
+    /// Size in bytes.
+    pub bytes: u64,
+}
+
+/// Writes the results of a fit into `dir` (created if missing): `normals.ply` (the input
+/// cloud with its other properties and the fitted normals), `denoised.ply`, `mesh.ply`
+/// (+ `mesh.obj` when `config.mesh_obj`) for the requested tasks, and `summary.json`.
+/// Each file is written to a temporary name, fsynced and renamed into place.
+pub fn write_artifacts(input: &PointCloud, output: &FitOutput, dir: &std::path::Path) -> std::io::Result<Vec<Artifact>> {
+    std::fs::create_dir_all(dir)?;
+    let mut written = Vec::new();
+    let mut write = |name: &str, body: &dyn Fn(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>| -> std::io::Result<()> {
+        let path = dir.join(name);
+        lgsf_io::write_atomically(&path, |w| body(w))?;
+        written.push(Artifact { name: name.to_owned(), bytes: std::fs::metadata(&path)?.len() });
+        Ok(())
+    };
+    let config = &output.summary.config;
+    if config.wants(Task::Normals) {
+        let mut with_normals = input.clone();
+        with_normals.normals = Some(output.normals.clone());
+        write("normals.ply", &|w| lgsf_io::write_point_cloud_ply(w, &with_normals, lgsf_io::PlyEncoding::BinaryLittleEndian))?;
+    }
+    if let Some(denoised) = &output.denoised {
+        write("denoised.ply", &|w| lgsf_io::write_point_cloud_ply(w, denoised, lgsf_io::PlyEncoding::BinaryLittleEndian))?;
+    }
+    if let Some(mesh) = &output.mesh {
+        write("mesh.ply", &|w| lgsf_io::write_mesh_ply(w, mesh))?;
+        if config.mesh_obj {
+            write("mesh.obj", &|w| lgsf_io::write_mesh_obj(w, mesh))?;
+        }
+    }
+    write("summary.json", &|w| {
+        serde_json::to_writer_pretty(&mut *w, &output.summary)?;
+        std::io::Write::write_all(w, b"\n")
+    })?;
+    Ok(written)
+}

@@ -1,0 +1,203 @@
+//! One fit from input cloud to outputs: normalization, query sampling, training, normal
+//! inference, denoising rounds and mesh extraction, with stage timings and progress.
+
+use crate::inference::{aggregate_normals, project_points, sample_field, Aggregation, FieldSample, EVAL_CHUNK};
+use crate::network::{Mlp, Workspace};
+use crate::train::{learning_rate, Trainer, TrainingSet};
+use crate::{CancelToken, FitConfig, FitError, FitOutput, FitSummary, LossTerms, Progress, ProgressFn, Stage, Task};
+use lgsf_geom::{build_query_set, extract_isosurface, GridSpec, Normalization, PointIndex, QuerySampling};
+use lgsf_io::{PointCloud, TriangleMesh};
+use rand::seq::index::sample;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::time::Instant;
+
+/// A field fitted to one (normalized) cloud, with what inference needs.
+struct FittedField {
+    net: Mlp,
+    /// The points the field was fitted to.
+    points: Vec<[f32; 3]>,
+    /// One noisy copy of them (the first copy of Q).
+    queries: Vec<[f32; 3]>,
+    /// Loss terms averaged over the last steps.
+    final_loss: LossTerms,
+}
+
+/// Stage timer that also reports stage boundaries.
+struct Stages<'a> {
+    progress: ProgressFn<'a>,
+    seconds: Vec<(Stage, f64)>,
+}
+
+impl Stages<'_> {
+    fn run<T>(&mut self, stage: Stage, work: impl FnOnce(&mut Self) -> Result<T, FitError>) -> Result<T, FitError> {
+        let start = Instant::now();
+        let out = work(self)?;
+        let secs = start.elapsed().as_secs_f64();
+        match self.seconds.iter_mut().find(|(s, _)| *s == stage) {
+            Some((_, total)) => *total += secs,
+            None => self.seconds.push((stage, secs)),
+        }
+        Ok(out)
+    }
+
+    fn report(&self, stage: Stage, step: u64, total_steps: u64, loss: Option<f64>) {
+        (self.progress)(&Progress { stage, step, total_steps, loss });
+    }
+}
+
+fn check(cancel: &CancelToken) -> Result<(), FitError> {
+    if cancel.is_canceled() {
+        Err(FitError::Canceled)
+    } else {
+        Ok(())
+    }
+}
+
+/// Runs a whole fit on the current rayon pool.
+pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, progress: ProgressFn<'_>, cancel: &CancelToken) -> Result<FitOutput, FitError> {
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    let mut stages = Stages { progress, seconds: Vec::new() };
+    let norm = Normalization::from_points(&cloud.positions);
+    let unit = norm.apply_all(&cloud.positions);
+    let field = fit_field(&unit, config, &mut stages, cancel, &mut rng)?;
+    let query_points = field.queries.len();
+    let fit_points = field.points.len();
+    let final_loss = field.final_loss;
+
+    let (own, inward) = stages.run(Stage::Inference, |st| {
+        st.report(Stage::Inference, 0, 1, None);
+        let result = infer(&field, &unit, config);
+        st.report(Stage::Inference, 1, 1, None);
+        Ok(result)
+    })?;
+    check(cancel)?;
+    let normals: Vec<[f32; 3]> = inward.iter().map(|n| n.map(|v| -v)).collect();
+
+    let denoised = if config.wants(Task::Denoise) {
+        let rounds = config.denoise_rounds as u64 + 1;
+        let mut points = project_points(&unit, &own.f, &inward);
+        let mut current_normals = normals.clone();
+        stages.report(Stage::Denoising, 1, rounds, None);
+        for round in 1..rounds {
+            let refit = fit_field(&points, config, &mut stages, cancel, &mut rng)?;
+            let (sample, n_in) = stages.run(Stage::Inference, |_| Ok(infer(&refit, &points, config)))?;
+            points = project_points(&points, &sample.f, &n_in);
+            current_normals = n_in.iter().map(|n| n.map(|v| -v)).collect();
+            stages.report(Stage::Denoising, round + 1, rounds, None);
+        }
+        let mut out = cloud.clone();
+        out.positions = points.iter().map(|&p| norm.from_unit(p)).collect();
+        out.normals = Some(current_normals);
+        Some(out)
+    } else {
+        None
+    };
+    check(cancel)?;
+
+    let mesh = if config.wants(Task::Mesh) {
+        Some(stages.run(Stage::Meshing, |st| {
+            st.report(Stage::Meshing, 0, 1, None);
+            let mesh = extract_mesh(&field.net, &unit, &norm, config);
+            st.report(Stage::Meshing, 1, 1, None);
+            Ok(mesh)
+        })?)
+    } else {
+        None
+    };
+
+    Ok(FitOutput {
+        normals,
+        denoised,
+        mesh,
+        summary: FitSummary {
+            input_points: cloud.len(),
+            fit_points,
+            query_points,
+            config: config.clone(),
+            stage_seconds: stages.seconds,
+            final_loss,
+        },
+    })
+}
+
+/// Subsamples, builds Q and trains a fresh network on `points` (normalized).
+fn fit_field(points: &[[f32; 3]], config: &FitConfig, stages: &mut Stages<'_>, cancel: &CancelToken, rng: &mut ChaCha8Rng) -> Result<FittedField, FitError> {
+    let (fit_points, queries) = stages.run(Stage::Sampling, |st| {
+        st.report(Stage::Sampling, 0, 1, None);
+        let fit_points: Vec<[f32; 3]> = if points.len() > config.max_fit_points {
+            let mut idx = sample(rng, points.len(), config.max_fit_points).into_vec();
+            idx.sort_unstable();
+            idx.into_iter().map(|i| points[i]).collect()
+        } else {
+            points.to_vec()
+        };
+        let index = PointIndex::new(&fit_points);
+        let params = QuerySampling { dis_k: config.dis_k, scale_base: config.query_scale, pool: config.query_pool, knn_k: config.knn_k };
+        let queries = build_query_set(&fit_points, &index, &params, rng);
+        st.report(Stage::Sampling, 1, 1, None);
+        Ok((fit_points, queries))
+    })?;
+    check(cancel)?;
+    stages.run(Stage::Fitting, |st| {
+        let set = TrainingSet { points: &fit_points, queries: &queries.queries, knn: &queries.knn, knn_k: queries.knn_k };
+        let mut trainer = Trainer::new(config, rng);
+        let total = config.max_iter as u64;
+        let tail = (config.max_iter / 10).clamp(1, 100);
+        let mut tail_sum = LossTerms::default();
+        st.report(Stage::Fitting, 0, total, None);
+        for t in 0..config.max_iter {
+            check(cancel)?;
+            let lr = learning_rate(t, config.learning_rate, config.warm_up, config.max_iter);
+            let terms = trainer.step(&set, lr, rng);
+            if !terms.total.is_finite() {
+                return Err(FitError::InvalidInput(format!("training diverged at step {t} (loss {})", terms.total)));
+            }
+            if t + tail >= config.max_iter {
+                tail_sum = add_terms(tail_sum, terms, 1.0 / tail as f64);
+            }
+            if (t + 1) % config.progress_every == 0 || t + 1 == config.max_iter {
+                st.report(Stage::Fitting, t as u64 + 1, total, Some(terms.total));
+            }
+        }
+        let n = fit_points.len();
+        let first_copy = queries.queries[..n].to_vec();
+        Ok(FittedField { net: trainer.net, points: fit_points.clone(), queries: first_copy, final_loss: tail_sum })
+    })
+}
+
+fn add_terms(a: LossTerms, b: LossTerms, w: f64) -> LossTerms {
+    LossTerms { sd: a.sd + w * b.sd, v: a.v + w * b.v, d: a.d + w * b.d, n: a.n + w * b.n, total: a.total + w * b.total }
+}
+
+/// The field samples at `targets` and their Eq.-12 normals (inward) from `field`.
+fn infer(field: &FittedField, targets: &[[f32; 3]], config: &FitConfig) -> (FieldSample, Vec<[f32; 3]>) {
+    let mut ws = Workspace::new(field.net.architecture(), EVAL_CHUNK);
+    let own = sample_field(&field.net, &mut ws, targets);
+    let support_points: Vec<[f32; 3]> = field.points.iter().chain(&field.queries).copied().collect();
+    let support = sample_field(&field.net, &mut ws, &support_points);
+    let index = PointIndex::new(&support_points);
+    let params = Aggregation { kappa: config.kappa, theta: config.theta_deg.to_radians() };
+    let normals = aggregate_normals(targets, &own, &support_points, &index, &support, params);
+    (own, normals)
+}
+
+/// Marching over the cloud's normalized bounding box padded by `mesh_padding`, mapped back.
+fn extract_mesh(net: &Mlp, unit: &[[f32; 3]], norm: &Normalization, config: &FitConfig) -> TriangleMesh {
+    let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
+    for p in unit {
+        for c in 0..3 {
+            lo[c] = lo[c].min(p[c]);
+            hi[c] = hi[c].max(p[c]);
+        }
+    }
+    let pad = config.mesh_padding as f32;
+    let grid = GridSpec { min: lo.map(|v| v - pad), max: hi.map(|v| v + pad), resolution: config.mesh_resolution };
+    let mut ws = Workspace::new(net.architecture(), EVAL_CHUNK);
+    let mut field = |points: &[[f32; 3]], values: &mut [f32]| net.evaluate(&mut ws, points, values, None);
+    let mut mesh = extract_isosurface(&grid, &mut field);
+    for v in &mut mesh.vertices {
+        *v = norm.from_unit(v.map(|c| c as f32));
+    }
+    mesh
+}

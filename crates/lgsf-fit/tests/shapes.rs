@@ -1,0 +1,169 @@
+//! Short real fits on shapes with analytic normals, sampled and noised here: orientation,
+//! accuracy, denoising, mesh topology, determinism.
+
+use lgsf_fit::{fit, CancelToken, FitConfig, FitError, Preset, Progress, Stage, Task};
+use lgsf_geom::{normal_errors, topology};
+use lgsf_io::PointCloud;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use std::sync::Mutex;
+
+const CENTER: [f64; 3] = [10.0, -5.0, 2.0];
+
+fn gauss(rng: &mut impl Rng, std: f64) -> [f64; 3] {
+    let n = Normal::new(0.0, std).unwrap();
+    std::array::from_fn(|_| n.sample(rng))
+}
+
+/// Points on a sphere of radius `r` around CENTER, noised by `noise` (absolute std), with the
+/// exact outward normals of the clean points.
+fn sphere(n: usize, r: f64, noise: f64, seed: u64) -> (PointCloud, Vec<[f32; 3]>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut pts = Vec::new();
+    let mut normals = Vec::new();
+    while pts.len() < n {
+        let d = gauss(&mut rng, 1.0);
+        let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        let u = d.map(|v| v / len);
+        let e = gauss(&mut rng, noise);
+        pts.push(std::array::from_fn(|c| CENTER[c] + r * u[c] + e[c]));
+        normals.push(u.map(|v| v as f32));
+    }
+    (PointCloud::from_positions(pts), normals)
+}
+
+/// A torus (major radius `big`, minor `small`) around CENTER in the xy plane, area-uniform.
+fn torus(n: usize, big: f64, small: f64, noise: f64, seed: u64) -> (PointCloud, Vec<[f32; 3]>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut pts = Vec::new();
+    let mut normals = Vec::new();
+    while pts.len() < n {
+        let (u, v): (f64, f64) = (rng.gen_range(0.0..std::f64::consts::TAU), rng.gen_range(0.0..std::f64::consts::TAU));
+        // rejection for area-uniform sampling: density proportional to big + small cos v
+        if rng.gen_range(0.0..big + small) > big + small * v.cos() {
+            continue;
+        }
+        let nrm = [v.cos() * u.cos(), v.cos() * u.sin(), v.sin()];
+        let e = gauss(&mut rng, noise);
+        let p = [(big + small * v.cos()) * u.cos(), (big + small * v.cos()) * u.sin(), small * v.sin()];
+        pts.push(std::array::from_fn(|c| CENTER[c] + p[c] + e[c]));
+        normals.push(nrm.map(|x| x as f32));
+    }
+    (PointCloud::from_positions(pts), normals)
+}
+
+fn config(tasks: &[Task], steps: usize) -> FitConfig {
+    let mut c = FitConfig::preset(Preset::Tiny);
+    c.tasks = tasks.to_vec();
+    c.max_iter = steps;
+    c.warm_up = steps / 10;
+    c.threads = 2;
+    c
+}
+
+fn dist_to_sphere(p: &[f64; 3], r: f64) -> f64 {
+    ((0..3).map(|c| (p[c] - CENTER[c]).powi(2)).sum::<f64>().sqrt() - r).abs()
+}
+
+/// Sphere, radius 2, noise 1% of the radius. PCA on 30 neighbours of 3,000 points on such a
+/// sphere has errors of a few degrees; a short fit of a small network must get every normal
+/// outward and an RMSE below 8 degrees.
+#[test]
+fn sphere_normals_outward_denoised_and_meshed() {
+    let r = 2.0;
+    let (cloud, gt) = sphere(3000, r, 0.02, 1);
+    let stages = Mutex::new(Vec::new());
+    let progress = |p: &Progress| stages.lock().unwrap().push(p.stage);
+    let out = fit(&cloud, &config(&[Task::Normals, Task::Denoise, Task::Mesh], 300), &progress, &CancelToken::new()).unwrap();
+    let errors = normal_errors(&out.normals, &gt);
+    assert!(!errors.flipped, "normals must point outward");
+    let inward = out.normals.iter().zip(&gt).filter(|(n, g)| n[0] * g[0] + n[1] * g[1] + n[2] * g[2] <= 0.0).count();
+    assert_eq!(inward, 0, "{inward} normals point inward");
+    assert!(errors.rmse_oriented < 8.0, "oriented RMSE {}", errors.rmse_oriented);
+
+    let before: f64 = cloud.positions.iter().map(|p| dist_to_sphere(p, r)).sum::<f64>() / 3000.0;
+    let denoised = out.denoised.as_ref().unwrap();
+    let after: f64 = denoised.positions.iter().map(|p| dist_to_sphere(p, r)).sum::<f64>() / 3000.0;
+    assert!(after < 0.7 * before, "denoising: mean distance {before} -> {after}");
+
+    let mesh = out.mesh.as_ref().unwrap();
+    let topo = topology(mesh);
+    assert!(topo.is_closed_manifold(), "{topo:?}");
+    assert_eq!(topo.genus(), Some(0), "{topo:?}");
+    assert!(lgsf_geom::signed_volume(mesh) > 0.0, "faces must wind outward");
+    let mean_dev: f64 = mesh.vertices.iter().map(|v| dist_to_sphere(v, r)).sum::<f64>() / mesh.vertices.len() as f64;
+    assert!(mean_dev < 0.02 * r, "mesh mean distance to the sphere {mean_dev}");
+
+    let seen = stages.lock().unwrap();
+    for stage in [Stage::Sampling, Stage::Fitting, Stage::Inference, Stage::Denoising, Stage::Meshing] {
+        assert!(seen.contains(&stage), "no progress for {stage:?}");
+    }
+}
+
+#[test]
+fn torus_has_genus_one_and_outward_normals() {
+    let (cloud, gt) = torus(4000, 1.0, 0.4, 0.004, 2);
+    let out = fit(&cloud, &config(&[Task::Normals, Task::Mesh], 400), &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    let errors = normal_errors(&out.normals, &gt);
+    assert!(!errors.flipped);
+    assert!(errors.rmse_oriented < 12.0, "oriented RMSE {}", errors.rmse_oriented);
+    let topo = topology(out.mesh.as_ref().unwrap());
+    assert!(topo.is_closed_manifold(), "{topo:?}");
+    assert_eq!(topo.genus(), Some(1), "{topo:?}");
+}
+
+/// An open, noisy, gently curved patch: there is no inside, but the field's sign makes the
+/// orientation consistent across the patch.
+#[test]
+fn open_plane_patch_normals_agree_in_sign() {
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let pts: Vec<[f64; 3]> = (0..2500)
+        .map(|_| {
+            let (x, y): (f64, f64) = (rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0));
+            [x, y, 0.1 * (2.0 * x).sin() + gauss(&mut rng, 0.01)[0]]
+        })
+        .collect();
+    let out = fit(&PointCloud::from_positions(pts), &config(&[Task::Normals], 200), &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    let up = out.normals.iter().filter(|n| n[2] > 0.0).count();
+    let agree = up.max(out.normals.len() - up);
+    assert!(agree as f64 >= 0.99 * out.normals.len() as f64, "only {agree} of {} agree", out.normals.len());
+}
+
+#[test]
+fn same_seed_and_threads_give_identical_output() {
+    let (cloud, _) = sphere(1000, 1.0, 0.01, 4);
+    let c = config(&[Task::Normals], 40);
+    let a = fit(&cloud, &c, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    let b = fit(&cloud, &c, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    assert_eq!(a.normals, b.normals);
+    let other = fit(&cloud, &FitConfig { seed: 9, ..c }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    assert_ne!(a.normals, other.normals);
+}
+
+#[test]
+fn cancel_stops_a_fit() {
+    let (cloud, _) = sphere(1000, 1.0, 0.01, 5);
+    let cancel = CancelToken::new();
+    let steps = Mutex::new(0u64);
+    let progress = |p: &Progress| {
+        if p.stage == Stage::Fitting && p.step >= 20 {
+            cancel.cancel();
+        }
+        *steps.lock().unwrap() = p.step;
+    };
+    let mut c = config(&[Task::Normals], 100_000);
+    c.progress_every = 10;
+    let result = fit(&cloud, &c, &progress, &cancel);
+    assert!(matches!(result, Err(FitError::Canceled)), "{result:?}");
+    assert!(*steps.lock().unwrap() <= 30);
+}
+
+#[test]
+fn degenerate_input_is_rejected() {
+    let line: Vec<[f64; 3]> = (0..100).map(|i| [i as f64, 2.0 * i as f64, 0.0]).collect();
+    let err = fit(&PointCloud::from_positions(line), &config(&[Task::Normals], 10), &|_: &Progress| {}, &CancelToken::new()).unwrap_err();
+    assert!(matches!(err, FitError::InvalidInput(_)), "{err}");
+    let few: Vec<[f64; 3]> = (0..10).map(|i| [i as f64, (i * i) as f64, 1.0 / (1 + i) as f64]).collect();
+    assert!(fit(&PointCloud::from_positions(few), &config(&[Task::Normals], 10), &|_: &Progress| {}, &CancelToken::new()).is_err());
+}

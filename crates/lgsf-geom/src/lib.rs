@@ -1,0 +1,26 @@
+//! Geometry for lgsf: bounding-box normalization, the kd-tree over point clouds, query-point
+//! sampling for fitting, zero-level-set extraction (sparse marching tetrahedra), mesh topology
+//! and point-to-mesh distances, and the evaluation metrics (normal angle RMSE/PGP, Chamfer,
+//! point-to-mesh, F-score). It knows nothing about the network: a field is any callback that
+//! fills values for a batch of points.
+//!
+//! Threading: batch queries (kNN batches, point-to-mesh distances, metric nearest-neighbour
+//! passes, polygonization of the kept cells) run on the ambient rayon pool, so the caller bounds the
+//! threads by installing its own pool. Random sampling runs sequentially from the caller's RNG,
+//! so results are deterministic for a given seed whatever the thread count.
+
+pub mod knn;
+pub mod marching;
+pub mod mesh;
+pub mod metrics;
+pub mod normalize;
+pub mod sampling;
+
+pub use knn::PointIndex;
+pub use marching::{extract_isosurface, GridSpec};
+pub use mesh::{point_to_mesh_distances, sample_surface, signed_volume, topology, Topology};
+pub use metrics::{
+    denoise_errors, normal_errors, surface_errors, DenoiseErrors, NormalErrors, SurfaceErrors,
+};
+pub use normalize::Normalization;
+pub use sampling::{build_query_set, QuerySampling, QuerySet};

@@ -1,0 +1,119 @@
+//! In-memory point clouds and triangle meshes, independent of any file format.
+
+/// A point cloud as read from a file: positions in the file's own coordinates and order,
+/// optional normals, and every other per-vertex property kept so it can be written back.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PointCloud {
+    /// Point positions, in input order and input coordinates (doubles keep double input exact).
+    pub positions: Vec<[f64; 3]>,
+    /// Per-point normals (`nx ny nz`), when the file carried them or a fit produced them.
+    pub normals: Option<Vec<[f32; 3]>>,
+    /// Other vertex properties (colors, intensity, ...), in file order, one value per point.
+    pub extra: Vec<VertexProperty>,
+    /// Scalar type the positions came in; writers use it so double input stays double.
+    pub precision: Precision,
+}
+
+/// Scalar type of stored positions.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Precision {
+    /// 32-bit floats (`float`).
+    #[default]
+    F32,
+    /// 64-bit floats (`double`).
+    F64,
+}
+
+impl PointCloud {
+    /// A cloud with positions only.
+    pub fn from_positions(positions: Vec<[f64; 3]>) -> Self {
+        Self {
+            positions,
+            ..Self::default()
+        }
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.positions.len()
+    }
+
+    /// True when the cloud has no points.
+    pub fn is_empty(&self) -> bool {
+        self.positions.is_empty()
+    }
+}
+
+/// One named per-vertex property that is neither a position nor a normal.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VertexProperty {
+    /// The property name as it appeared in the file (`red`, `intensity`, ...).
+    pub name: String,
+    /// One value per point, in the file's scalar type.
+    pub values: PropertyValues,
+}
+
+/// Typed storage for one vertex property; the variant is the PLY scalar type.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PropertyValues {
+    /// `char` / `int8`
+    I8(Vec<i8>),
+    /// `uchar` / `uint8`
+    U8(Vec<u8>),
+    /// `short` / `int16`
+    I16(Vec<i16>),
+    /// `ushort` / `uint16`
+    U16(Vec<u16>),
+    /// `int` / `int32`
+    I32(Vec<i32>),
+    /// `uint` / `uint32`
+    U32(Vec<u32>),
+    /// `float` / `float32`
+    F32(Vec<f32>),
+    /// `double` / `float64`
+    F64(Vec<f64>),
+}
+
+/// A triangle mesh: vertex positions and counter-clockwise (outward, seen from outside) faces.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TriangleMesh {
+    /// Vertex positions.
+    pub vertices: Vec<[f64; 3]>,
+    /// Triangles as indices into `vertices`, wound counter-clockwise seen from outside.
+    pub faces: Vec<[u32; 3]>,
+}
+
+impl PropertyValues {
+    /// Number of values.
+    pub fn len(&self) -> usize {
+        match self {
+            PropertyValues::I8(v) => v.len(),
+            PropertyValues::U8(v) => v.len(),
+            PropertyValues::I16(v) => v.len(),
+            PropertyValues::U16(v) => v.len(),
+            PropertyValues::I32(v) => v.len(),
+            PropertyValues::U32(v) => v.len(),
+            PropertyValues::F32(v) => v.len(),
+            PropertyValues::F64(v) => v.len(),
+        }
+    }
+
+    /// True when there are no values.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Value `i` converted to `f64` (exact for every type).
+    pub fn get_f64(&self, i: usize) -> Option<f64> {
+        Some(match self {
+            PropertyValues::I8(v) => (*v.get(i)?).into(),
+            PropertyValues::U8(v) => (*v.get(i)?).into(),
+            PropertyValues::I16(v) => (*v.get(i)?).into(),
+            PropertyValues::U16(v) => (*v.get(i)?).into(),
+            PropertyValues::I32(v) => (*v.get(i)?).into(),
+            PropertyValues::U32(v) => (*v.get(i)?).into(),
+            PropertyValues::F32(v) => (*v.get(i)?).into(),
+            PropertyValues::F64(v) => *v.get(i)?,
+        })
+    }
+}

@@ -1,0 +1,1 @@
+//! lgsf-server (being written)
