@@ -1,0 +1,386 @@
+//! The HTTP API: routes, bearer-token auth, and the JSON shape of a job.
+
+use crate::intake::{self, Upload};
+use crate::problem::Problem;
+use crate::store::{AttemptRow, Inserted, JobRow, JobStatus, NewJob};
+use crate::{sse, AppState};
+use axum::body::Body;
+use axum::extract::multipart::MultipartRejection;
+use axum::extract::{DefaultBodyLimit, Multipart, Path, Query, Request, State};
+use axum::http::{header, HeaderMap, HeaderValue, StatusCode};
+use axum::middleware::{self, Next};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{get, post};
+use axum::{Json, Router};
+use serde::Deserialize;
+use serde_json::{json, Value};
+use std::sync::Arc;
+use tokio::io::AsyncReadExt as _;
+
+/// The OpenAPI 3.1 description of this API.
+pub const OPENAPI_YAML: &str = include_str!("../../../openapi.yaml");
+
+/// Slack allowed on top of `max_upload_bytes` for multipart framing and text fields.
+const MULTIPART_SLACK: u64 = 256 * 1024;
+
+/// All routes, with auth and tracing.
+pub fn router(state: Arc<AppState>) -> Router {
+    let body_limit = usize::try_from(state.config.max_upload_bytes.saturating_add(MULTIPART_SLACK)).unwrap_or(usize::MAX);
+    let protected = Router::new()
+        .route("/jobs", post(create_job).get(list_jobs))
+        .route("/jobs/{id}", get(get_job).delete(delete_job))
+        .route("/jobs/{id}/cancel", post(cancel_job))
+        .route("/jobs/{id}/events", get(sse::events))
+        .route("/jobs/{id}/results/{name}", get(download))
+        .route("/metrics", get(metrics))
+        .route_layer(middleware::from_fn_with_state(state.clone(), auth));
+    Router::new()
+        .route("/health", get(health))
+        .route("/openapi.yaml", get(openapi))
+        .merge(protected)
+        .fallback(|| async { Problem::new(StatusCode::NOT_FOUND, "not_found", "no such route") })
+        .method_not_allowed_fallback(|| async {
+            Problem::new(StatusCode::METHOD_NOT_ALLOWED, "method_not_allowed", "method not allowed on this route")
+        })
+        .layer(DefaultBodyLimit::max(body_limit))
+        .layer(tower_http::trace::TraceLayer::new_for_http())
+        .with_state(state)
+}
+
+async fn auth(State(state): State<Arc<AppState>>, request: Request, next: Next) -> Response {
+    if state.config.api_tokens.is_empty() {
+        return next.run(request).await;
+    }
+    let presented = request
+        .headers()
+        .get(header::AUTHORIZATION)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.strip_prefix("Bearer "))
+        .map(str::trim);
+    match presented {
+        Some(token) if state.config.api_tokens.iter().any(|t| constant_time_eq(t.as_bytes(), token.as_bytes())) => {
+            next.run(request).await
+        }
+        _ => Problem::new(StatusCode::UNAUTHORIZED, "unauthorized", "a valid `Authorization: Bearer <token>` is required")
+            .into_response(),
+    }
+}
+
+fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
+}
+
+fn rfc3339(ms: Option<i64>) -> Value {
+    ms.and_then(|ms| time::OffsetDateTime::from_unix_timestamp_nanos(i128::from(ms) * 1_000_000).ok())
+        .and_then(|t| t.format(&time::format_description::well_known::Rfc3339).ok())
+        .map_or(Value::Null, Value::String)
+}
+
+/// The API's JSON for a job; `attempts` (ended attempts) only on `GET /jobs/{id}`.
+pub fn job_json(row: &JobRow, attempts: Option<&[AttemptRow]>) -> Value {
+    let parse = |text: &Option<String>| text.as_deref().and_then(|t| serde_json::from_str::<Value>(t).ok());
+    let mut results = serde_json::Map::new();
+    if row.status() == JobStatus::Succeeded {
+        for artifact in parse(&row.results).and_then(|v| v.as_array().cloned()).unwrap_or_default() {
+            if let Some(name) = artifact.get("name").and_then(Value::as_str) {
+                let key = match name {
+                    "mesh.obj" => "mesh_obj",
+                    other => other.split('.').next().unwrap_or(other),
+                };
+                results.insert(key.to_owned(), json!(format!("/jobs/{}/results/{name}", row.id)));
+            }
+        }
+    }
+    let mut job = json!({
+        "id": row.id,
+        "status": row.status(),
+        "attempt": row.attempt,
+        "max_attempts": row.max_attempts,
+        "params": parse(&Some(row.params.clone())).unwrap_or_else(|| json!({})),
+        "input": {"name": row.input_name, "bytes": row.input_bytes, "points": row.input_points},
+        "progress": parse(&row.progress),
+        "error": row.error,
+        "cancel_requested": row.cancel_requested,
+        "webhook": row.webhook,
+        "enqueued_at": rfc3339(Some(row.enqueued_at)),
+        "started_at": rfc3339(row.started_at),
+        "finished_at": rfc3339(row.finished_at),
+        "results": results,
+    });
+    if let Some(attempts) = attempts {
+        job["attempts"] = attempts
+            .iter()
+            .map(|a| {
+                json!({"attempt": a.attempt, "outcome": a.outcome, "error": a.error,
+                       "started_at": rfc3339(a.started_at), "ended_at": rfc3339(Some(a.ended_at))})
+            })
+            .collect();
+    }
+    job
+}
+
+fn job_response(status: StatusCode, row: &JobRow) -> Response {
+    let mut response = (status, Json(job_json(row, None))).into_response();
+    if let Ok(location) = HeaderValue::from_str(&format!("/jobs/{}", row.id)) {
+        response.headers_mut().insert(header::LOCATION, location);
+    }
+    response
+}
+
+async fn create_job(
+    State(state): State<Arc<AppState>>,
+    headers: HeaderMap,
+    multipart: Result<Multipart, MultipartRejection>,
+) -> Result<Response, Problem> {
+    let max_bytes = state.config.max_upload_bytes;
+    let declared = headers.get(header::CONTENT_LENGTH).and_then(|v| v.to_str().ok()?.parse::<u64>().ok());
+    if declared.is_some_and(|n| n > max_bytes.saturating_add(MULTIPART_SLACK)) {
+        return Err(intake::too_large(max_bytes));
+    }
+    let mut multipart = multipart.map_err(|e| {
+        Problem::new(StatusCode::UNSUPPORTED_MEDIA_TYPE, "multipart_required", format!("expected multipart/form-data: {e}"))
+    })?;
+    let idempotency_key = match admit(&state, &headers).await {
+        Ok(key) => key,
+        Err(problem) => {
+            intake::drain(&mut multipart, max_bytes.saturating_add(MULTIPART_SLACK)).await;
+            return Err(problem);
+        }
+    };
+    let upload = intake::receive(multipart, state.artifacts.staging_path(), max_bytes).await?;
+    if let Some(key) = &idempotency_key {
+        if let Some(existing) = state.store.by_idempotency_key(key).await? {
+            return replay(&upload, &existing);
+        }
+    }
+    let params = check_params(&upload)?;
+    let webhook = check_webhook(upload.webhook.as_deref())?;
+    let (staged, name, max_points) = (upload.staged.clone(), upload.file_name.clone(), state.config.max_points);
+    let points = tokio::task::spawn_blocking(move || intake::load_cloud(&staged, &name).map(|c| c.len()))
+        .await
+        .map_err(Problem::internal)?
+        .map_err(|e| intake::cloud_problem(&e))?;
+    if points > max_points {
+        return Err(Problem::unprocessable(
+            "too_many_points",
+            format!("the cloud has {points} points; this server accepts at most {max_points}"),
+        ));
+    }
+    let id = uuid::Uuid::now_v7().to_string();
+    let artifacts = state.artifacts.clone();
+    let (staged, job_id) = (upload.staged.clone(), id.clone());
+    tokio::task::spawn_blocking(move || artifacts.commit_input(&staged, &job_id)).await.map_err(Problem::internal)??;
+    let new = NewJob {
+        id: id.clone(),
+        params: params.to_string(),
+        input_name: upload.file_name.clone(),
+        input_bytes: i64::try_from(upload.bytes).unwrap_or(i64::MAX),
+        input_points: i64::try_from(points).unwrap_or(i64::MAX),
+        idempotency_key,
+        request_hash: upload.hash.clone(),
+        webhook,
+        max_attempts: i64::from(state.config.max_attempts),
+        enqueued_at: crate::store::now_ms(),
+    };
+    let inserted = state.store.insert(&new).await;
+    upload.committed();
+    match inserted {
+        Ok(Inserted::Created(row)) => {
+            tracing::info!(job_id = %row.id, points, "job enqueued");
+            state.queue.notify_one();
+            Ok(job_response(StatusCode::ACCEPTED, &row))
+        }
+        Ok(Inserted::Existing(existing)) => {
+            let _ = state.artifacts.remove(&id);
+            if existing.request_hash == new.request_hash {
+                Ok(job_response(StatusCode::ACCEPTED, &existing))
+            } else {
+                Err(key_reused())
+            }
+        }
+        Err(e) => {
+            let _ = state.artifacts.remove(&id);
+            Err(e.into())
+        }
+    }
+}
+
+/// Checks made before the body is read: the `Idempotency-Key` header and queue room.
+async fn admit(state: &AppState, headers: &HeaderMap) -> Result<Option<String>, Problem> {
+    let key = match headers.get("idempotency-key") {
+        None => None,
+        Some(v) => match v.to_str() {
+            Ok(k) if !k.is_empty() && k.len() <= 255 => Some(k.to_owned()),
+            _ => return Err(Problem::bad_request("invalid_idempotency_key", "Idempotency-Key must be 1-255 visible ASCII characters")),
+        },
+    };
+    if state.store.queue_depth().await? >= i64::try_from(state.config.max_queued).unwrap_or(i64::MAX) {
+        let mut problem = Problem::new(StatusCode::SERVICE_UNAVAILABLE, "queue_full", "the job queue is full; retry later");
+        problem.retry_after = Some(30);
+        return Err(problem);
+    }
+    Ok(key)
+}
+
+fn key_reused() -> Problem {
+    Problem::unprocessable("idempotency_key_reused", "this Idempotency-Key was used with a different request body")
+}
+
+fn replay(upload: &Upload, existing: &JobRow) -> Result<Response, Problem> {
+    if existing.request_hash == upload.hash {
+        Ok(job_response(StatusCode::ACCEPTED, existing))
+    } else {
+        Err(key_reused())
+    }
+}
+
+fn check_params(upload: &Upload) -> Result<Value, Problem> {
+    let params: Value = match upload.params.as_deref().map(str::trim) {
+        None | Some("") => json!({}),
+        Some(text) => serde_json::from_str(text)
+            .map_err(|e| Problem::unprocessable("invalid_params", format!("params is not JSON: {e}")))?,
+    };
+    lgsf_fit::FitConfig::from_params(&params).map_err(|e| Problem::unprocessable("invalid_params", e.to_string()))?;
+    Ok(params)
+}
+
+fn check_webhook(webhook: Option<&str>) -> Result<Option<String>, Problem> {
+    match webhook.map(str::trim).filter(|w| !w.is_empty()) {
+        None => Ok(None),
+        Some(url) => match reqwest::Url::parse(url) {
+            Ok(parsed) if parsed.scheme() == "http" => Ok(Some(url.to_owned())),
+            _ => Err(Problem::unprocessable("invalid_webhook", "webhook must be an absolute http:// URL")),
+        },
+    }
+}
+
+#[derive(Deserialize)]
+struct ListQuery {
+    status: Option<String>,
+    limit: Option<i64>,
+    from: Option<String>,
+}
+
+async fn list_jobs(
+    State(state): State<Arc<AppState>>,
+    query: Result<Query<ListQuery>, axum::extract::rejection::QueryRejection>,
+) -> Result<Response, Problem> {
+    let Query(query) = query.map_err(|e| Problem::bad_request("invalid_query", e.body_text()))?;
+    let status = query
+        .status
+        .map(|s| s.parse::<JobStatus>())
+        .transpose()
+        .map_err(|e| Problem::bad_request("invalid_query", e))?;
+    let limit = query.limit.unwrap_or(20);
+    if !(1..=1000).contains(&limit) {
+        return Err(Problem::bad_request("invalid_query", "limit must be in 1..=1000"));
+    }
+    let mut rows = state.store.list(status, query.from.as_deref(), limit + 1).await?;
+    let next = (rows.len() > usize::try_from(limit).unwrap_or(usize::MAX)).then(|| rows.pop().map(|r| r.id)).flatten();
+    let jobs: Vec<Value> = rows.iter().map(|r| job_json(r, None)).collect();
+    Ok(Json(json!({"jobs": jobs, "limit": limit, "next": next})).into_response())
+}
+
+async fn get_job(State(state): State<Arc<AppState>>, Path(id): Path<String>) -> Result<Response, Problem> {
+    let row = state.store.get(&id).await?.ok_or_else(|| Problem::job_not_found(&id))?;
+    let attempts = state.store.attempts(&id).await?;
+    Ok(Json(job_json(&row, Some(&attempts))).into_response())
+}
+
+async fn cancel_job(State(state): State<Arc<AppState>>, Path(id): Path<String>) -> Result<Response, Problem> {
+    match state.store.request_cancel(&id, crate::store::now_ms()).await? {
+        Some(row) => {
+            state.running.cancel(&id);
+            state.job_changed(&row);
+            let status = if row.status().is_terminal() { StatusCode::OK } else { StatusCode::ACCEPTED };
+            Ok(job_response(status, &row))
+        }
+        None => {
+            let row = state.store.get(&id).await?.ok_or_else(|| Problem::job_not_found(&id))?;
+            if row.status() == JobStatus::Canceled {
+                Ok(job_response(StatusCode::OK, &row))
+            } else {
+                Err(Problem::conflict("job_finished", format!("job `{id}` already {}", row.status().as_str())))
+            }
+        }
+    }
+}
+
+async fn delete_job(State(state): State<Arc<AppState>>, Path(id): Path<String>) -> Result<Response, Problem> {
+    if state.store.delete_terminal(&id).await? {
+        let artifacts = state.artifacts.clone();
+        let job_id = id.clone();
+        tokio::task::spawn_blocking(move || artifacts.remove(&job_id)).await.map_err(Problem::internal)??;
+        tracing::info!(job_id = %id, "job deleted");
+        return Ok(StatusCode::NO_CONTENT.into_response());
+    }
+    let row = state.store.get(&id).await?.ok_or_else(|| Problem::job_not_found(&id))?;
+    Err(Problem::conflict(
+        "job_not_finished",
+        format!("job `{id}` is {}; cancel it first or wait until it ends", row.status().as_str()),
+    ))
+}
+
+async fn download(State(state): State<Arc<AppState>>, Path((id, name)): Path<(String, String)>) -> Result<Response, Problem> {
+    let row = state.store.get(&id).await?.ok_or_else(|| Problem::job_not_found(&id))?;
+    let path = state.artifacts.result_path(&id, &name).ok_or_else(|| {
+        Problem::new(StatusCode::NOT_FOUND, "result_not_found", format!("`{name}` is not a result file"))
+    })?;
+    match row.status() {
+        JobStatus::Succeeded => {}
+        JobStatus::Enqueued | JobStatus::Processing => {
+            return Err(Problem::conflict("job_not_finished", format!("job `{id}` is {}", row.status().as_str())))
+        }
+        other => return Err(Problem::conflict("job_not_succeeded", format!("job `{id}` {} without results", other.as_str()))),
+    }
+    let file = match tokio::fs::File::open(&path).await {
+        Ok(file) => file,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            return Err(Problem::new(StatusCode::NOT_FOUND, "result_not_found", format!("job `{id}` has no `{name}`")))
+        }
+        Err(e) => return Err(e.into()),
+    };
+    let length = file.metadata().await?.len();
+    let content_type = match name.rsplit('.').next() {
+        Some("json") => "application/json",
+        Some("obj") => "model/obj",
+        _ => "application/octet-stream",
+    };
+    let chunks = futures::stream::try_unfold(file, |mut file| async move {
+        let mut buf = vec![0u8; 64 * 1024];
+        let n = file.read(&mut buf).await?;
+        buf.truncate(n);
+        Ok::<_, std::io::Error>((n > 0).then_some((axum::body::Bytes::from(buf), file)))
+    });
+    Ok((
+        [
+            (header::CONTENT_TYPE, content_type.to_owned()),
+            (header::CONTENT_LENGTH, length.to_string()),
+            (header::CONTENT_DISPOSITION, format!("attachment; filename=\"{name}\"")),
+        ],
+        Body::from_stream(chunks),
+    )
+        .into_response())
+}
+
+async fn health(State(state): State<Arc<AppState>>) -> Result<Response, Problem> {
+    let queue_depth = state.store.queue_depth().await?;
+    Ok(Json(json!({
+        "status": "ok",
+        "queue_depth": queue_depth,
+        "workers": state.config.workers,
+        "busy_workers": state.metrics.busy_workers(),
+        "version": env!("CARGO_PKG_VERSION"),
+    }))
+    .into_response())
+}
+
+async fn metrics(State(state): State<Arc<AppState>>) -> Result<Response, Problem> {
+    let counts = state.store.count_by_status().await?;
+    let text = state.metrics.render(&counts, state.config.workers);
+    Ok(([(header::CONTENT_TYPE, "text/plain; version=0.0.4; charset=utf-8")], text).into_response())
+}
+
+async fn openapi() -> Response {
+    ([(header::CONTENT_TYPE, "application/yaml")], OPENAPI_YAML).into_response()
+}

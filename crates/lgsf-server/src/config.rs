@@ -1,0 +1,280 @@
+//! `ServerConfig`: every setting of the service in one plain struct, resolved once from
+//! layers (flags > `LGSF_*` environment > TOML file > defaults) and passed down explicitly.
+
+use serde::Deserialize;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+use std::time::Duration;
+
+/// An invalid setting, with a message naming it.
+#[derive(Debug, thiserror::Error)]
+#[error("invalid configuration: {0}")]
+pub struct ConfigError(pub String);
+
+/// A duration written the human way: `500ms`, `30s`, `15m`, `12h`, `7d` (or plain seconds).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HumanDuration(pub Duration);
+
+impl FromStr for HumanDuration {
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let s = s.trim();
+        let split = s.find(|c: char| !c.is_ascii_digit()).unwrap_or(s.len());
+        let (digits, unit) = s.split_at(split);
+        let value: u64 = digits
+            .parse()
+            .map_err(|_| ConfigError(format!("`{s}` is not a duration (examples: 500ms, 30s, 15m, 12h, 7d)")))?;
+        let millis = match unit.trim() {
+            "ms" => 1,
+            "" | "s" => 1_000,
+            "m" => 60_000,
+            "h" => 3_600_000,
+            "d" => 86_400_000,
+            other => return Err(ConfigError(format!("unknown duration unit `{other}` in `{s}` (ms, s, m, h, d)"))),
+        };
+        Ok(Self(Duration::from_millis(value.saturating_mul(millis))))
+    }
+}
+
+impl<'de> Deserialize<'de> for HumanDuration {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let s = String::deserialize(d)?;
+        s.parse().map_err(serde::de::Error::custom)
+    }
+}
+
+/// Log output format of the binary.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LogFormat {
+    /// Human-readable lines.
+    #[default]
+    Text,
+    /// One JSON object per line.
+    Json,
+}
+
+impl FromStr for LogFormat {
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "text" => Ok(Self::Text),
+            "json" => Ok(Self::Json),
+            _ => Err(ConfigError(format!("log format must be text or json, got `{s}`"))),
+        }
+    }
+}
+
+/// One layer of settings, every field optional: the TOML file's schema, and what the CLI
+/// (flags and environment) produces. Layers are merged with [`ConfigLayer::or`].
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConfigLayer {
+    /// Address to listen on.
+    pub listen: Option<SocketAddr>,
+    /// Directory holding the SQLite database, uploads and artifacts.
+    pub data_dir: Option<PathBuf>,
+    /// Concurrent fits.
+    pub workers: Option<usize>,
+    /// Threads per fit (0: cores / workers).
+    pub threads_per_job: Option<usize>,
+    /// Largest accepted upload in bytes.
+    pub max_upload_bytes: Option<u64>,
+    /// Largest accepted cloud in points.
+    pub max_points: Option<usize>,
+    /// Most jobs waiting in the queue before uploads get 503.
+    pub max_queued: Option<u64>,
+    /// Attempts per job before it fails.
+    pub max_attempts: Option<u32>,
+    /// How often a running job heartbeats.
+    pub heartbeat_interval: Option<HumanDuration>,
+    /// A processing job whose heartbeat is older than this is re-queued.
+    pub stale_after: Option<HumanDuration>,
+    /// Minimum time between progress writes / SSE progress events of one job.
+    pub progress_interval: Option<HumanDuration>,
+    /// How long SIGTERM waits for running fits before re-queueing them.
+    pub shutdown_timeout: Option<HumanDuration>,
+    /// Purge finished jobs (rows and artifacts) this long after they finished.
+    pub keep_results: Option<HumanDuration>,
+    /// Accepted bearer tokens; empty means no authentication.
+    pub api_tokens: Option<Vec<String>>,
+    /// Allow binding a non-loopback address without tokens.
+    pub insecure_public: Option<bool>,
+    /// Log format (used by the binary).
+    pub log_format: Option<LogFormat>,
+}
+
+impl ConfigLayer {
+    /// Reads a TOML file of this schema.
+    pub fn from_toml_file(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| ConfigError(format!("reading {}: {e}", path.display())))?;
+        toml::from_str(&text).map_err(|e| ConfigError(format!("{}: {e}", path.display())))
+    }
+
+    /// Every field of `self`, falling back to `lower` where `self` has none.
+    pub fn or(self, lower: Self) -> Self {
+        Self {
+            listen: self.listen.or(lower.listen),
+            data_dir: self.data_dir.or(lower.data_dir),
+            workers: self.workers.or(lower.workers),
+            threads_per_job: self.threads_per_job.or(lower.threads_per_job),
+            max_upload_bytes: self.max_upload_bytes.or(lower.max_upload_bytes),
+            max_points: self.max_points.or(lower.max_points),
+            max_queued: self.max_queued.or(lower.max_queued),
+            max_attempts: self.max_attempts.or(lower.max_attempts),
+            heartbeat_interval: self.heartbeat_interval.or(lower.heartbeat_interval),
+            stale_after: self.stale_after.or(lower.stale_after),
+            progress_interval: self.progress_interval.or(lower.progress_interval),
+            shutdown_timeout: self.shutdown_timeout.or(lower.shutdown_timeout),
+            keep_results: self.keep_results.or(lower.keep_results),
+            api_tokens: self.api_tokens.or(lower.api_tokens),
+            insecure_public: self.insecure_public.or(lower.insecure_public),
+            log_format: self.log_format.or(lower.log_format),
+        }
+    }
+}
+
+/// The resolved settings of the service.
+#[derive(Debug, Clone)]
+pub struct ServerConfig {
+    /// Address to listen on (default `127.0.0.1:8080`).
+    pub listen: SocketAddr,
+    /// Data directory (default `./lgsf-data`).
+    pub data_dir: PathBuf,
+    /// Concurrent fits (default 1).
+    pub workers: usize,
+    /// `FitConfig::threads` of every fit (default: available cores / workers, at least 1).
+    pub threads_per_job: usize,
+    /// Largest accepted upload in bytes (default 256 MiB).
+    pub max_upload_bytes: u64,
+    /// Largest accepted cloud in points (default 5,000,000).
+    pub max_points: usize,
+    /// Queue length at which uploads get 503 (default 1,000).
+    pub max_queued: u64,
+    /// Attempts per job (default 3).
+    pub max_attempts: u32,
+    /// Heartbeat period of a running job (default 5 s).
+    pub heartbeat_interval: Duration,
+    /// Heartbeat age after which a job is rescued (default 30 s).
+    pub stale_after: Duration,
+    /// Progress write / SSE throttle (default 500 ms).
+    pub progress_interval: Duration,
+    /// Grace period for running fits on SIGTERM (default 30 s).
+    pub shutdown_timeout: Duration,
+    /// Retention of finished jobs (default: forever).
+    pub keep_results: Option<Duration>,
+    /// Accepted bearer tokens (default none: no authentication).
+    pub api_tokens: Vec<String>,
+    /// Allow a non-loopback listen address without tokens (default false).
+    pub insecure_public: bool,
+}
+
+impl ServerConfig {
+    /// Applies defaults to a merged layer and checks the result.
+    pub fn resolve(layer: ConfigLayer) -> Result<Self, ConfigError> {
+        let workers = layer.workers.unwrap_or(1);
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let threads_per_job = match layer.threads_per_job {
+            None | Some(0) => (cores / workers.max(1)).max(1),
+            Some(n) => n,
+        };
+        let config = Self {
+            listen: layer.listen.unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 8080))),
+            data_dir: layer.data_dir.unwrap_or_else(|| PathBuf::from("lgsf-data")),
+            workers,
+            threads_per_job,
+            max_upload_bytes: layer.max_upload_bytes.unwrap_or(256 << 20),
+            max_points: layer.max_points.unwrap_or(5_000_000),
+            max_queued: layer.max_queued.unwrap_or(1_000),
+            max_attempts: layer.max_attempts.unwrap_or(3),
+            heartbeat_interval: layer.heartbeat_interval.map_or(Duration::from_secs(5), |d| d.0),
+            stale_after: layer.stale_after.map_or(Duration::from_secs(30), |d| d.0),
+            progress_interval: layer.progress_interval.map_or(Duration::from_millis(500), |d| d.0),
+            shutdown_timeout: layer.shutdown_timeout.map_or(Duration::from_secs(30), |d| d.0),
+            keep_results: layer.keep_results.map(|d| d.0),
+            api_tokens: layer.api_tokens.unwrap_or_default().into_iter().filter(|t| !t.is_empty()).collect(),
+            insecure_public: layer.insecure_public.unwrap_or(false),
+        };
+        config.check()?;
+        Ok(config)
+    }
+
+    fn check(&self) -> Result<(), ConfigError> {
+        let fail = |msg: String| Err(ConfigError(msg));
+        if self.workers < 1 {
+            return fail("workers must be at least 1".into());
+        }
+        if self.max_attempts < 1 {
+            return fail("max_attempts must be at least 1".into());
+        }
+        if self.heartbeat_interval.is_zero() || self.progress_interval.is_zero() {
+            return fail("heartbeat_interval and progress_interval must be positive".into());
+        }
+        // Heartbeats are written on the progress ticker, so the slower of the two sets their pace.
+        if self.stale_after <= self.heartbeat_interval.max(self.progress_interval) {
+            return fail(format!(
+                "stale_after ({:?}) must exceed heartbeat_interval ({:?}) and progress_interval ({:?})",
+                self.stale_after, self.heartbeat_interval, self.progress_interval
+            ));
+        }
+        if self.api_tokens.is_empty() && !self.listen.ip().is_loopback() && !self.insecure_public {
+            return fail(format!(
+                "refusing to listen on non-loopback {} without API tokens; set LGSF_API_TOKENS or pass --insecure-public",
+                self.listen
+            ));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn durations_parse_with_units() {
+        let d = |s: &str| s.parse::<HumanDuration>().unwrap().0;
+        assert_eq!(d("7d"), Duration::from_secs(7 * 86_400));
+        assert_eq!(d("12h"), Duration::from_secs(12 * 3_600));
+        assert_eq!(d("500ms"), Duration::from_millis(500));
+        assert_eq!(d("45"), Duration::from_secs(45));
+        assert!("7w".parse::<HumanDuration>().is_err());
+        assert!("d".parse::<HumanDuration>().is_err());
+    }
+
+    #[test]
+    fn layers_merge_by_precedence_and_defaults_apply() {
+        let file: ConfigLayer = toml::from_str("workers = 3\nmax_points = 10\nkeep_results = \"12h\"").unwrap();
+        let env = ConfigLayer { workers: Some(2), ..Default::default() };
+        let config = ServerConfig::resolve(env.or(file)).unwrap();
+        assert_eq!(config.workers, 2);
+        assert_eq!(config.max_points, 10);
+        assert_eq!(config.keep_results, Some(Duration::from_secs(12 * 3_600)));
+        assert_eq!(config.listen.port(), 8080);
+        assert!(toml::from_str::<ConfigLayer>("wrokers = 3").is_err());
+    }
+
+    #[test]
+    fn shipped_example_config_and_compose_file_parse() {
+        let example: ConfigLayer = toml::from_str(include_str!("../../../deploy/lgsf.toml")).unwrap();
+        let config = ServerConfig::resolve(example).unwrap();
+        assert_eq!(config.keep_results, Some(Duration::from_secs(7 * 86_400)));
+        let compose: serde_yaml::Value = serde_yaml::from_str(include_str!("../../../docker-compose.yml")).unwrap();
+        let service = &compose["services"]["lgsf"];
+        assert!(service["healthcheck"]["test"].is_sequence());
+        assert_eq!(service["volumes"][0].as_str(), Some("lgsf-data:/var/lib/lgsf"));
+    }
+
+    #[test]
+    fn public_bind_needs_tokens_or_opt_in() {
+        let public = ConfigLayer { listen: Some("0.0.0.0:8080".parse().unwrap()), ..Default::default() };
+        let err = ServerConfig::resolve(public.clone()).unwrap_err();
+        assert!(err.0.contains("non-loopback"), "{err}");
+        let tokens = ConfigLayer { api_tokens: Some(vec!["s3cret".into()]), ..Default::default() };
+        ServerConfig::resolve(tokens.or(public.clone())).unwrap();
+        let opt_in = ConfigLayer { insecure_public: Some(true), ..Default::default() };
+        ServerConfig::resolve(opt_in.or(public)).unwrap();
+    }
+}

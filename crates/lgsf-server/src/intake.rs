@@ -1,0 +1,199 @@
+//! Receiving a job: the multipart upload is streamed to a staging file (hashed and counted
+//! on the way, never held whole in memory), fsynced, then parsed and checked with lgsf-io
+//! and `FitConfig` before any job row exists. The same parsing loads the cloud for a fit.
+
+use crate::problem::Problem;
+use axum::extract::multipart::{Field, Multipart};
+use axum::http::StatusCode;
+use lgsf_io::{ErrorKind, IoError, PointCloud};
+use sha2::{Digest, Sha256};
+use std::io::Read as _;
+use std::path::{Path, PathBuf};
+use tokio::io::AsyncWriteExt as _;
+
+/// Bytes of the file head given to format detection.
+const HEAD_BYTES: usize = 4096;
+/// Most bytes of a rejected body read (and dropped) before answering.
+const DRAIN_BYTES: u64 = 1 << 20;
+/// Largest accepted `params` / `webhook` field.
+const MAX_TEXT_FIELD: usize = 64 * 1024;
+
+/// A received, fsynced upload in the staging area (removed on drop unless committed).
+#[derive(Debug)]
+pub struct Upload {
+    /// The staging file.
+    pub staged: PathBuf,
+    /// The client's file name, without directories.
+    pub file_name: String,
+    /// Size of the file.
+    pub bytes: u64,
+    /// The `params` field, if sent.
+    pub params: Option<String>,
+    /// The `webhook` field, if sent.
+    pub webhook: Option<String>,
+    /// sha256 over file, params and webhook (for `Idempotency-Key`).
+    pub hash: String,
+    committed: bool,
+}
+
+impl Upload {
+    /// Marks the staged file as moved away, so drop does not delete it.
+    pub fn committed(mut self) {
+        self.committed = true;
+    }
+}
+
+impl Drop for Upload {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = std::fs::remove_file(&self.staged);
+        }
+    }
+}
+
+/// Reads the multipart body: `file` goes to `staged` (at most `max_bytes`), `params` and
+/// `webhook` are small text fields. Removes the partial file on any error.
+pub async fn receive(mut multipart: Multipart, staged: PathBuf, max_bytes: u64) -> Result<Upload, Problem> {
+    let result = receive_fields(&mut multipart, staged, max_bytes).await;
+    if result.is_err() {
+        drain(&mut multipart, DRAIN_BYTES).await;
+    }
+    result
+}
+
+/// Reads and discards the rest of a request body (at most `budget` bytes), so that a client
+/// still sending gets the error answer rather than a reset connection.
+pub async fn drain(multipart: &mut Multipart, mut budget: u64) {
+    while let Ok(Some(field)) = multipart.next_field().await {
+        budget = drain_field(field, budget).await;
+        if budget == 0 {
+            return;
+        }
+    }
+}
+
+async fn drain_field(mut field: Field<'_>, mut budget: u64) -> u64 {
+    while let Ok(Some(chunk)) = field.chunk().await {
+        budget = budget.saturating_sub(chunk.len() as u64);
+        if budget == 0 {
+            break;
+        }
+    }
+    budget
+}
+
+async fn receive_fields(multipart: &mut Multipart, staged: PathBuf, max_bytes: u64) -> Result<Upload, Problem> {
+    let mut upload = Upload {
+        staged,
+        file_name: String::new(),
+        bytes: 0,
+        params: None,
+        webhook: None,
+        hash: String::new(),
+        committed: false,
+    };
+    let mut file_hash = None;
+    while let Some(field) = multipart.next_field().await.map_err(multipart_problem)? {
+        match field.name().unwrap_or_default() {
+            "file" if file_hash.is_none() => {
+                upload.file_name = field
+                    .file_name()
+                    .and_then(|n| Path::new(n).file_name())
+                    .map_or_else(|| "upload".to_owned(), |n| n.to_string_lossy().into_owned());
+                let (bytes, hash) = stream_file(field, &upload.staged, max_bytes).await?;
+                upload.bytes = bytes;
+                file_hash = Some(hash);
+            }
+            "file" => return Err(Problem::bad_request("duplicate_field", "more than one `file` field")),
+            "params" => upload.params = Some(text_field(field, "params").await?),
+            "webhook" => upload.webhook = Some(text_field(field, "webhook").await?),
+            other => {
+                return Err(Problem::bad_request(
+                    "unknown_field",
+                    format!("unknown multipart field `{other}` (expected file, params, webhook)"),
+                ))
+            }
+        }
+    }
+    let Some(file_hash) = file_hash else {
+        return Err(Problem::bad_request("missing_file", "the multipart field `file` is required"));
+    };
+    let mut hasher = Sha256::new();
+    for part in [Some(file_hash.as_slice()), upload.params.as_deref().map(str::as_bytes), upload.webhook.as_deref().map(str::as_bytes)] {
+        let part = part.unwrap_or(b"\0none");
+        hasher.update((part.len() as u64).to_le_bytes());
+        hasher.update(part);
+    }
+    upload.hash = hex(&hasher.finalize());
+    Ok(upload)
+}
+
+async fn stream_file(mut field: Field<'_>, path: &Path, max_bytes: u64) -> Result<(u64, Vec<u8>), Problem> {
+    let mut file = tokio::fs::File::create(path).await?;
+    let mut hasher = Sha256::new();
+    let mut bytes = 0u64;
+    while let Some(chunk) = field.chunk().await.map_err(multipart_problem)? {
+        bytes += chunk.len() as u64;
+        if bytes > max_bytes {
+            drain_field(field, DRAIN_BYTES).await;
+            return Err(too_large(max_bytes));
+        }
+        hasher.update(&chunk);
+        file.write_all(&chunk).await?;
+    }
+    file.sync_all().await?;
+    Ok((bytes, hasher.finalize().to_vec()))
+}
+
+async fn text_field(mut field: Field<'_>, name: &str) -> Result<String, Problem> {
+    let mut text = Vec::new();
+    while let Some(chunk) = field.chunk().await.map_err(multipart_problem)? {
+        if text.len() + chunk.len() > MAX_TEXT_FIELD {
+            return Err(Problem::new(
+                StatusCode::PAYLOAD_TOO_LARGE,
+                "field_too_large",
+                format!("`{name}` is longer than {MAX_TEXT_FIELD} bytes"),
+            ));
+        }
+        text.extend_from_slice(&chunk);
+    }
+    String::from_utf8(text).map_err(|_| Problem::bad_request("invalid_field", format!("`{name}` is not UTF-8")))
+}
+
+/// 413 `upload_too_large`.
+pub fn too_large(max_bytes: u64) -> Problem {
+    Problem::new(StatusCode::PAYLOAD_TOO_LARGE, "upload_too_large", format!("the upload exceeds {max_bytes} bytes"))
+}
+
+fn multipart_problem(e: axum::extract::multipart::MultipartError) -> Problem {
+    if e.status() == StatusCode::PAYLOAD_TOO_LARGE {
+        Problem::new(StatusCode::PAYLOAD_TOO_LARGE, "upload_too_large", e.body_text())
+    } else {
+        Problem::bad_request("invalid_multipart", e.body_text())
+    }
+}
+
+/// Detects the format of `path` from `name` and its first bytes, then parses and
+/// validates the cloud (blocking).
+pub fn load_cloud(path: &Path, name: &str) -> Result<PointCloud, IoError> {
+    let mut head = Vec::with_capacity(HEAD_BYTES);
+    std::fs::File::open(path)
+        .and_then(|file| file.take(HEAD_BYTES as u64).read_to_end(&mut head))
+        .map_err(|error| IoError::Io { name: name.to_owned(), error })?;
+    let format = lgsf_io::detect_format(name, &head)?;
+    lgsf_io::read_point_cloud_as(path, format, name)
+}
+
+/// The API answer for a cloud lgsf-io rejected: 415 unknown format, 422 unreadable or degenerate.
+pub fn cloud_problem(e: &IoError) -> Problem {
+    match e.kind() {
+        ErrorKind::UnknownFormat => Problem::new(StatusCode::UNSUPPORTED_MEDIA_TYPE, "unsupported_format", e.to_string()),
+        ErrorKind::Malformed => Problem::unprocessable("malformed_cloud", e.to_string()),
+        ErrorKind::Degenerate => Problem::unprocessable("degenerate_cloud", e.to_string()),
+        ErrorKind::Io => Problem::internal(e),
+    }
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}

@@ -1,0 +1,408 @@
+//! `lgsf eval`: the evaluation protocol of method.md section 7 on a PCPNet-layout benchmark
+//! (as built by ../shared/bench/make_bench.py): normal angle RMSE (unoriented, oriented with
+//! the whole-shape flip rule) and PGP per shape and per variant; optionally reconstruction
+//! metrics against the ground-truth meshes and the PointCleanNet denoising metrics.
+//!
+//! Each finished shape is appended to `results.jsonl` at once, so a long run can be stopped
+//! and resumed with `--resume`; the markdown and JSON reports are rebuilt from that file.
+
+use crate::config_flags::ConfigFlags;
+use anyhow::Context as _;
+use lgsf_fit::{fit, CancelToken, FitConfig, Progress, Task};
+use lgsf_geom::{denoise_errors, normal_errors, sample_surface, surface_errors};
+use lgsf_io::{read_mesh_ply, read_pcpnet_normals, read_pcpnet_points, read_shape_list, PointCloud};
+use rand::SeedableRng;
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, HashSet};
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// Arguments of `lgsf eval`.
+#[derive(clap::Args)]
+pub struct EvalArgs {
+    /// Folder with NAME.xyz / NAME.normals (the benchmark's `normals/` folder).
+    #[arg(long)]
+    data: PathBuf,
+    /// Shape list (e.g. DATA/list/testset_all.txt).
+    #[arg(long)]
+    list: PathBuf,
+    /// Report folder (results.jsonl, report.md, report.json).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Only shapes whose base name is in this comma-separated list.
+    #[arg(long, value_delimiter = ',')]
+    shapes: Vec<String>,
+    /// Ground-truth meshes folder (NAME.ply, the benchmark's `meshes/`): with the mesh task,
+    /// adds Chamfer-L1, normal consistency and F-score of the extracted meshes.
+    #[arg(long)]
+    meshes: Option<PathBuf>,
+    /// Denoising set folder (the benchmark's `denoise/`): adds Chamfer and point-to-mesh x 1e4.
+    #[arg(long)]
+    denoise_data: Option<PathBuf>,
+    /// F-score threshold, in units of the shape's bounding-box diagonal.
+    #[arg(long, default_value_t = 0.01)]
+    f_score_tau: f64,
+    /// Fits run at once (each with the configuration's thread count).
+    #[arg(long, default_value_t = 1)]
+    jobs: usize,
+    /// Keep results already in results.jsonl and evaluate only the missing shapes.
+    #[arg(long)]
+    resume: bool,
+    #[command(flatten)]
+    config: ConfigFlags,
+}
+
+/// One evaluated cloud.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct ShapeResult {
+    name: String,
+    shape: String,
+    variant: String,
+    points: usize,
+    seconds: f64,
+    rmse_unoriented: Option<f64>,
+    rmse_oriented: Option<f64>,
+    flipped: Option<bool>,
+    pgp10_unoriented: Option<f64>,
+    pgp10_oriented: Option<f64>,
+    chamfer_l1: Option<f64>,
+    normal_consistency: Option<f64>,
+    f_score: Option<f64>,
+    denoise_chamfer: Option<f64>,
+    denoise_p2m: Option<f64>,
+}
+
+/// Variant of a PCPNet-style name, from its suffix.
+fn variant_of(name: &str) -> (&str, &'static str) {
+    const SUFFIXES: [(&str, &str); 5] = [
+        ("_noise_white_1.00e-02", "low"),
+        ("_noise_white_5.00e-02", "med"),
+        ("_noise_white_1.00e-01", "high"),
+        ("_ddist_minmax_layers", "stripe"),
+        ("_ddist_minmax", "gradient"),
+    ];
+    for (suffix, variant) in SUFFIXES {
+        if let Some(base) = name.strip_suffix(suffix) {
+            return (base, variant);
+        }
+    }
+    (name, "none")
+}
+
+/// Variants in report order.
+const VARIANTS: [&str; 6] = ["none", "low", "med", "high", "stripe", "gradient"];
+
+enum Job {
+    Normals { name: String },
+    Denoise { name: String, clean: PathBuf, mesh: PathBuf },
+}
+
+fn pgp10(table: &[(f64, f64)]) -> Option<f64> {
+    table.iter().find(|(t, _)| (*t - 10.0).abs() < 1e-9).map(|&(_, p)| p)
+}
+
+fn evaluate_normals(args: &EvalArgs, config: &FitConfig, name: &str) -> anyhow::Result<ShapeResult> {
+    let points = read_pcpnet_points(&args.data.join(format!("{name}.xyz")))?;
+    let gt = read_pcpnet_normals(&args.data.join(format!("{name}.normals")))?;
+    anyhow::ensure!(points.len() == gt.len(), "{name}: {} points but {} normals", points.len(), gt.len());
+    let (shape, variant) = variant_of(name);
+    let cloud = PointCloud::from_positions(points);
+    let start = Instant::now();
+    let out = fit(&cloud, config, &|_: &Progress| {}, &CancelToken::new()).with_context(|| format!("fitting {name}"))?;
+    let seconds = start.elapsed().as_secs_f64();
+    let errors = normal_errors(&out.normals, &gt);
+    let mut result = ShapeResult {
+        name: name.to_owned(),
+        shape: shape.to_owned(),
+        variant: variant.to_owned(),
+        points: cloud.len(),
+        seconds,
+        rmse_unoriented: Some(errors.rmse_unoriented),
+        rmse_oriented: Some(errors.rmse_oriented),
+        flipped: Some(errors.flipped),
+        pgp10_unoriented: pgp10(&errors.pgp_unoriented),
+        pgp10_oriented: pgp10(&errors.pgp_oriented),
+        chamfer_l1: None,
+        normal_consistency: None,
+        f_score: None,
+        denoise_chamfer: None,
+        denoise_p2m: None,
+    };
+    if let (Some(mesh_dir), Some(mesh)) = (&args.meshes, &out.mesh) {
+        let truth = read_mesh_ply(&mesh_dir.join(format!("{shape}.ply")))?;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+        let (a, an) = sample_surface(mesh, 100_000, &mut rng);
+        let (b, bn) = sample_surface(&truth, 100_000, &mut rng);
+        let s = surface_errors(&a, &an, &b, &bn, args.f_score_tau);
+        result.chamfer_l1 = Some(s.chamfer_l1);
+        result.normal_consistency = Some(s.normal_consistency);
+        result.f_score = Some(s.f_score);
+    }
+    Ok(result)
+}
+
+fn evaluate_denoise(config: &FitConfig, dir: &Path, name: &str, clean: &Path, mesh: &Path) -> anyhow::Result<ShapeResult> {
+    let noisy = read_pcpnet_points(&dir.join(format!("{name}.xyz")))?;
+    let clean = read_pcpnet_points(clean)?;
+    let truth = read_mesh_ply(mesh)?;
+    let mut config = config.clone();
+    config.tasks = vec![Task::Denoise];
+    let cloud = PointCloud::from_positions(noisy);
+    let start = Instant::now();
+    let out = fit(&cloud, &config, &|_: &Progress| {}, &CancelToken::new()).with_context(|| format!("fitting {name}"))?;
+    let seconds = start.elapsed().as_secs_f64();
+    let denoised = out.denoised.expect("denoise task requested");
+    let e = denoise_errors(&denoised.positions, &clean, &truth);
+    let shape = name.split('_').next().unwrap_or(name).to_owned();
+    Ok(ShapeResult {
+        name: name.to_owned(),
+        shape,
+        variant: name.split_once('_').map_or("", |(_, v)| v).to_owned(),
+        points: cloud.len(),
+        seconds,
+        rmse_unoriented: None,
+        rmse_oriented: None,
+        flipped: None,
+        pgp10_unoriented: None,
+        pgp10_oriented: None,
+        chamfer_l1: None,
+        normal_consistency: None,
+        f_score: None,
+        denoise_chamfer: Some(e.chamfer),
+        denoise_p2m: Some(e.point_to_mesh),
+    })
+}
+
+/// The denoising clouds in `dir`: NAME_{10k,50k}_{1,2,3}.xyz with NAME_{res}.clean.xyz and NAME.mesh.ply.
+fn denoise_jobs(dir: &Path, shapes: &[String]) -> anyhow::Result<Vec<Job>> {
+    let mut jobs = Vec::new();
+    let mut entries: Vec<String> = std::fs::read_dir(dir)
+        .with_context(|| format!("reading {}", dir.display()))?
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .collect();
+    entries.sort();
+    for file in entries {
+        let Some(stem) = file.strip_suffix(".xyz") else { continue };
+        if stem.ends_with(".clean") {
+            continue;
+        }
+        let mut parts = stem.rsplitn(3, '_');
+        let (Some(_level), Some(res), Some(shape)) = (parts.next(), parts.next(), parts.next()) else { continue };
+        if !shapes.is_empty() && !shapes.iter().any(|s| s == shape) {
+            continue;
+        }
+        jobs.push(Job::Denoise {
+            name: stem.to_owned(),
+            clean: dir.join(format!("{shape}_{res}.clean.xyz")),
+            mesh: dir.join(format!("{shape}.mesh.ply")),
+        });
+    }
+    Ok(jobs)
+}
+
+/// Runs `lgsf eval`.
+pub fn run(mut args: EvalArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(args.jobs >= 1, "--jobs must be at least 1");
+    let mut tasks = vec![serde_json::json!("normals")];
+    if args.meshes.is_some() {
+        tasks.push(serde_json::json!("mesh"));
+    }
+    args.config.set_default("tasks", serde_json::Value::Array(tasks));
+    let config = args.config.resolve()?;
+    std::fs::create_dir_all(&args.output)?;
+    let results_path = args.output.join("results.jsonl");
+    let mut results: Vec<ShapeResult> = Vec::new();
+    if args.resume && results_path.exists() {
+        for line in std::fs::read_to_string(&results_path)?.lines().filter(|l| !l.trim().is_empty()) {
+            results.push(serde_json::from_str(line).with_context(|| format!("parsing {}", results_path.display()))?);
+        }
+    } else {
+        std::fs::write(&results_path, "")?;
+    }
+    let done: HashSet<String> = results.iter().map(|r| r.name.clone()).collect();
+
+    let mut jobs: Vec<Job> = read_shape_list(&args.list)?
+        .into_iter()
+        .filter(|name| args.shapes.is_empty() || args.shapes.iter().any(|s| s == variant_of(name).0))
+        .map(|name| Job::Normals { name })
+        .collect();
+    if let Some(dir) = &args.denoise_data {
+        jobs.extend(denoise_jobs(dir, &args.shapes)?);
+    }
+    anyhow::ensure!(!jobs.is_empty(), "no cloud of {} matches --shapes {:?}", args.list.display(), args.shapes);
+    jobs.retain(|job| match job {
+        Job::Normals { name } | Job::Denoise { name, .. } => !done.contains(name),
+    });
+    let total = jobs.len();
+    eprintln!("{total} clouds to evaluate ({} already done), {} at a time, {} threads each", done.len(), args.jobs, config.threads);
+
+    let next = AtomicUsize::new(0);
+    let sink = Mutex::new((std::fs::OpenOptions::new().append(true).open(&results_path)?, Vec::new()));
+    let failure = Mutex::new(None);
+    std::thread::scope(|scope| {
+        for _ in 0..args.jobs {
+            scope.spawn(|| loop {
+                let i = next.fetch_add(1, Ordering::SeqCst);
+                if i >= total || failure.lock().expect("lock").is_some() {
+                    return;
+                }
+                let result = match &jobs[i] {
+                    Job::Normals { name } => evaluate_normals(&args, &config, name),
+                    Job::Denoise { name, clean, mesh } => {
+                        evaluate_denoise(&config, args.denoise_data.as_deref().expect("denoise dir"), name, clean, mesh)
+                    }
+                };
+                match result {
+                    Ok(r) => {
+                        let mut guard = sink.lock().expect("lock");
+                        let (file, list) = &mut *guard;
+                        let line = serde_json::to_string(&r).expect("result serializes");
+                        let write = writeln!(file, "{line}").and_then(|_| file.flush());
+                        if let Err(e) = write {
+                            *failure.lock().expect("lock") = Some(anyhow::Error::from(e));
+                        }
+                        eprintln!(
+                            "[{}/{total}] {} {:.1}s U {} O {}",
+                            list.len() + 1,
+                            r.name,
+                            r.seconds,
+                            r.rmse_unoriented.map_or("-".into(), |v| format!("{v:.2}")),
+                            r.rmse_oriented.map_or("-".into(), |v| format!("{v:.2}"))
+                        );
+                        list.push(r);
+                    }
+                    Err(e) => *failure.lock().expect("lock") = Some(e),
+                }
+            });
+        }
+    });
+    if let Some(e) = failure.into_inner().expect("lock") {
+        return Err(e);
+    }
+    results.extend(sink.into_inner().expect("lock").1);
+    write_reports(&args.output, &config, &results)
+}
+
+#[derive(Debug, Default, Clone, Serialize)]
+struct Mean {
+    clouds: usize,
+    rmse_unoriented: f64,
+    rmse_oriented: f64,
+    pgp10_unoriented: f64,
+    pgp10_oriented: f64,
+    flipped_shapes: usize,
+    seconds: f64,
+    chamfer_l1: Option<f64>,
+    normal_consistency: Option<f64>,
+    f_score: Option<f64>,
+}
+
+fn mean_of(items: &[&ShapeResult], get: impl Fn(&ShapeResult) -> Option<f64>) -> Option<f64> {
+    let values: Vec<f64> = items.iter().filter_map(|r| get(r)).collect();
+    (!values.is_empty()).then(|| values.iter().sum::<f64>() / values.len() as f64)
+}
+
+fn summarize(items: &[&ShapeResult]) -> Mean {
+    Mean {
+        clouds: items.len(),
+        rmse_unoriented: mean_of(items, |r| r.rmse_unoriented).unwrap_or(f64::NAN),
+        rmse_oriented: mean_of(items, |r| r.rmse_oriented).unwrap_or(f64::NAN),
+        pgp10_unoriented: mean_of(items, |r| r.pgp10_unoriented).unwrap_or(f64::NAN),
+        pgp10_oriented: mean_of(items, |r| r.pgp10_oriented).unwrap_or(f64::NAN),
+        flipped_shapes: items.iter().filter(|r| r.flipped == Some(true)).count(),
+        seconds: mean_of(items, |r| Some(r.seconds)).unwrap_or(f64::NAN),
+        chamfer_l1: mean_of(items, |r| r.chamfer_l1),
+        normal_consistency: mean_of(items, |r| r.normal_consistency),
+        f_score: mean_of(items, |r| r.f_score),
+    }
+}
+
+fn write_reports(dir: &Path, config: &FitConfig, results: &[ShapeResult]) -> anyhow::Result<()> {
+    let normals: Vec<&ShapeResult> = results.iter().filter(|r| r.rmse_unoriented.is_some()).collect();
+    let mut per_variant = BTreeMap::new();
+    for v in VARIANTS {
+        let items: Vec<&ShapeResult> = normals.iter().copied().filter(|r| r.variant == v).collect();
+        if !items.is_empty() {
+            per_variant.insert(v.to_owned(), summarize(&items));
+        }
+    }
+    // "all" averages the per-variant means, as the paper's Avg column does
+    let present: Vec<&Mean> = VARIANTS.iter().filter_map(|v| per_variant.get(*v)).collect();
+    let avg = |get: fn(&Mean) -> f64| present.iter().map(|m| get(m)).sum::<f64>() / present.len().max(1) as f64;
+    let mut md = String::new();
+    md.push_str("# lgsf eval report\n\n");
+    md.push_str(&format!("Configuration: `{}`\n\n", serde_json::to_string(config)?));
+    if !present.is_empty() {
+        md.push_str("| metric |");
+        let cols: Vec<&str> = VARIANTS.iter().copied().filter(|v| per_variant.contains_key(*v)).collect();
+        for c in &cols {
+            md.push_str(&format!(" {c} |"));
+        }
+        md.push_str(" all |\n|---|");
+        md.push_str(&"---|".repeat(cols.len() + 1));
+        md.push('\n');
+        type Row = (&'static str, fn(&Mean) -> f64, &'static str);
+        let rows: [Row; 6] = [
+            ("unoriented RMSE (deg)", |m| m.rmse_unoriented, "{:.2}"),
+            ("oriented RMSE (deg)", |m| m.rmse_oriented, "{:.2}"),
+            ("unoriented PGP(10) %", |m| m.pgp10_unoriented, "{:.1}"),
+            ("oriented PGP(10) %", |m| m.pgp10_oriented, "{:.1}"),
+            ("flipped shapes", |m| m.flipped_shapes as f64, "{:.0}"),
+            ("seconds per cloud", |m| m.seconds, "{:.1}"),
+        ];
+        for (label, get, fmt) in rows {
+            md.push_str(&format!("| {label} |"));
+            let show = |v: f64| if fmt == "{:.2}" { format!("{v:.2}") } else if fmt == "{:.1}" { format!("{v:.1}") } else { format!("{v:.0}") };
+            for c in &cols {
+                md.push_str(&format!(" {} |", show(get(&per_variant[*c]))));
+            }
+            md.push_str(&format!(" {} |\n", show(avg(get))));
+        }
+        md.push_str(&format!("\n{} clouds.\n", normals.len()));
+    }
+    let mesh_items: Vec<&ShapeResult> = normals.iter().copied().filter(|r| r.chamfer_l1.is_some()).collect();
+    if !mesh_items.is_empty() {
+        let m = summarize(&mesh_items);
+        md.push_str(&format!(
+            "\nMeshes ({} clouds): Chamfer-L1 {:.5}, normal consistency {:.4}, F-score {:.2}\n",
+            mesh_items.len(),
+            m.chamfer_l1.unwrap_or(f64::NAN),
+            m.normal_consistency.unwrap_or(f64::NAN),
+            m.f_score.unwrap_or(f64::NAN)
+        ));
+    }
+    let denoise: Vec<&ShapeResult> = results.iter().filter(|r| r.denoise_chamfer.is_some()).collect();
+    let mut denoise_groups = BTreeMap::new();
+    for r in &denoise {
+        denoise_groups.entry(r.variant.clone()).or_insert_with(Vec::new).push(*r);
+    }
+    if !denoise.is_empty() {
+        md.push_str("\n| denoise set | clouds | CD x1e4 | P2M x1e4 | s per cloud |\n|---|---|---|---|---|\n");
+        for (group, items) in &denoise_groups {
+            md.push_str(&format!(
+                "| {group} | {} | {:.3} | {:.3} | {:.1} |\n",
+                items.len(),
+                mean_of(items, |r| r.denoise_chamfer).unwrap_or(f64::NAN),
+                mean_of(items, |r| r.denoise_p2m).unwrap_or(f64::NAN),
+                mean_of(items, |r| Some(r.seconds)).unwrap_or(f64::NAN)
+            ));
+        }
+    }
+    std::fs::write(dir.join("report.md"), &md)?;
+    let json = serde_json::json!({
+        "config": config,
+        "per_variant": per_variant,
+        "all": present.is_empty().then_some(serde_json::Value::Null).unwrap_or_else(|| serde_json::json!({
+            "rmse_unoriented": avg(|m| m.rmse_unoriented),
+            "rmse_oriented": avg(|m| m.rmse_oriented),
+            "seconds": avg(|m| m.seconds),
+        })),
+        "shapes": results,
+    });
+    std::fs::write(dir.join("report.json"), serde_json::to_string_pretty(&json)?)?;
+    print!("{md}");
+    Ok(())
+}

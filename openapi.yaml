@@ -1,0 +1,380 @@
+openapi: 3.1.0
+info:
+  title: lgsf job service
+  version: 0.1.0
+  summary: Oriented normals, denoised clouds and meshes from noisy point clouds.
+  description: |
+    Upload a point cloud (PLY or XYZ) as a job; a worker overfits a small neural
+    signed-distance field to it and writes the requested results. Every error is an
+    RFC 9457 `application/problem+json` document with a stable `code`.
+  license:
+    name: MIT OR Apache-2.0
+    identifier: MIT OR Apache-2.0
+servers:
+  - url: http://127.0.0.1:8080
+security:
+  - {}
+  - bearer: []
+tags:
+  - name: jobs
+  - name: operations
+paths:
+  /jobs:
+    post:
+      tags: [jobs]
+      operationId: createJob
+      summary: Submit a point cloud.
+      description: |
+        The upload is streamed to disk, fsynced, parsed and checked before the job row is
+        committed; `202` is sent only after both are durable. With an `Idempotency-Key`,
+        the same key and the same body return the same job; the same key with another body
+        is `422 idempotency_key_reused`.
+      parameters:
+        - name: Idempotency-Key
+          in: header
+          required: false
+          schema: {type: string, minLength: 1, maxLength: 255}
+      requestBody:
+        required: true
+        content:
+          multipart/form-data:
+            schema:
+              type: object
+              required: [file]
+              properties:
+                file:
+                  type: string
+                  contentMediaType: application/octet-stream
+                  description: PLY (ascii or binary) or XYZ text; the file name's extension helps detection.
+                params:
+                  type: string
+                  contentMediaType: application/json
+                  description: |
+                    JSON object: `preset` (paper, default, fast, tiny), `tasks` (normals,
+                    denoise, mesh) and any FitConfig field as an override. `threads` is set
+                    by the server (`--threads-per-job`).
+                  examples: ['{"tasks":["normals","mesh"],"preset":"fast"}']
+                webhook:
+                  type: string
+                  format: uri
+                  description: http:// URL that receives the job JSON (POST) once the job is terminal.
+      responses:
+        '202':
+          description: Accepted (or the existing job for a repeated Idempotency-Key).
+          headers:
+            Location:
+              schema: {type: string}
+              description: /jobs/{id}
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/Job'}
+        '400': {$ref: '#/components/responses/Problem'}
+        '401': {$ref: '#/components/responses/Problem'}
+        '413': {$ref: '#/components/responses/Problem'}
+        '415': {$ref: '#/components/responses/Problem'}
+        '422': {$ref: '#/components/responses/Problem'}
+        '503':
+          description: The queue is full (`queue_full`); retry after the given seconds.
+          headers:
+            Retry-After:
+              schema: {type: integer}
+          content:
+            application/problem+json:
+              schema: {$ref: '#/components/schemas/Problem'}
+        '500': {$ref: '#/components/responses/Problem'}
+    get:
+      tags: [jobs]
+      operationId: listJobs
+      summary: List jobs, newest first.
+      parameters:
+        - name: status
+          in: query
+          schema: {$ref: '#/components/schemas/Status'}
+        - name: limit
+          in: query
+          schema: {type: integer, minimum: 1, maximum: 1000, default: 20}
+        - name: from
+          in: query
+          description: Start at this job id (inclusive); pass the previous page's `next`.
+          schema: {type: string}
+      responses:
+        '200':
+          description: One page.
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/JobList'}
+        '400': {$ref: '#/components/responses/Problem'}
+        '401': {$ref: '#/components/responses/Problem'}
+        '500': {$ref: '#/components/responses/Problem'}
+  /jobs/{id}:
+    parameters:
+      - {$ref: '#/components/parameters/JobId'}
+    get:
+      tags: [jobs]
+      operationId: getJob
+      summary: One job, with its ended attempts.
+      responses:
+        '200':
+          description: The job.
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/Job'}
+        '401': {$ref: '#/components/responses/Problem'}
+        '404': {$ref: '#/components/responses/Problem'}
+        '500': {$ref: '#/components/responses/Problem'}
+    delete:
+      tags: [jobs]
+      operationId: deleteJob
+      summary: Delete a terminal job and its files.
+      responses:
+        '204': {description: Deleted.}
+        '401': {$ref: '#/components/responses/Problem'}
+        '404': {$ref: '#/components/responses/Problem'}
+        '409': {$ref: '#/components/responses/Problem'}
+        '500': {$ref: '#/components/responses/Problem'}
+  /jobs/{id}/cancel:
+    parameters:
+      - {$ref: '#/components/parameters/JobId'}
+    post:
+      tags: [jobs]
+      operationId: cancelJob
+      summary: Cancel a job.
+      description: |
+        An enqueued job is canceled at once (`200`); a processing job is asked to stop and
+        stops at its next training step (`202`, `cancel_requested: true`). Canceling a
+        canceled job is `200`; a succeeded or failed one is `409 job_finished`.
+      responses:
+        '200':
+          description: The job is canceled.
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/Job'}
+        '202':
+          description: The running fit was asked to stop.
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/Job'}
+        '401': {$ref: '#/components/responses/Problem'}
+        '404': {$ref: '#/components/responses/Problem'}
+        '409': {$ref: '#/components/responses/Problem'}
+        '500': {$ref: '#/components/responses/Problem'}
+  /jobs/{id}/events:
+    parameters:
+      - {$ref: '#/components/parameters/JobId'}
+      - name: Last-Event-ID
+        in: header
+        required: false
+        description: Resume after this event id; a snapshot is sent only if the job changed since.
+        schema: {type: string}
+    get:
+      tags: [jobs]
+      operationId: jobEvents
+      summary: Live job events (Server-Sent Events).
+      description: |
+        Events, each with an `id` (the job's event sequence number): `snapshot` (the whole
+        job, first, unless `Last-Event-ID` is current), `status` (`{id, status, attempt,
+        cancel_requested}` on each transition), `progress` (a Progress object, at most every
+        progress interval), and a final `completed`, `failed` or `canceled` event with the
+        whole job, after which the stream ends. Comments keep the connection alive.
+      responses:
+        '200':
+          description: The event stream.
+          content:
+            text/event-stream:
+              schema: {type: string}
+        '204': {description: The job is terminal and the client has seen its final event.}
+        '401': {$ref: '#/components/responses/Problem'}
+        '404': {$ref: '#/components/responses/Problem'}
+        '500': {$ref: '#/components/responses/Problem'}
+  /jobs/{id}/results/{name}:
+    parameters:
+      - {$ref: '#/components/parameters/JobId'}
+      - name: name
+        in: path
+        required: true
+        schema:
+          type: string
+          enum: [normals.ply, denoised.ply, mesh.ply, mesh.obj, summary.json]
+    get:
+      tags: [jobs]
+      operationId: getResult
+      summary: Download a result file.
+      responses:
+        '200':
+          description: The file.
+          content:
+            application/octet-stream:
+              schema: {type: string, contentMediaType: application/octet-stream}
+            model/obj:
+              schema: {type: string}
+            application/json:
+              schema: {type: object}
+        '401': {$ref: '#/components/responses/Problem'}
+        '404': {$ref: '#/components/responses/Problem'}
+        '409': {$ref: '#/components/responses/Problem'}
+        '500': {$ref: '#/components/responses/Problem'}
+  /health:
+    get:
+      tags: [operations]
+      operationId: health
+      summary: Liveness, queue depth and busy workers (no authentication).
+      security: [{}]
+      responses:
+        '200':
+          description: The service is up.
+          content:
+            application/json:
+              schema: {$ref: '#/components/schemas/Health'}
+        '500': {$ref: '#/components/responses/Problem'}
+  /metrics:
+    get:
+      tags: [operations]
+      operationId: metrics
+      summary: Prometheus metrics (text exposition format 0.0.4).
+      responses:
+        '200':
+          description: Metrics.
+          content:
+            text/plain:
+              schema: {type: string}
+        '401': {$ref: '#/components/responses/Problem'}
+        '500': {$ref: '#/components/responses/Problem'}
+  /openapi.yaml:
+    get:
+      tags: [operations]
+      operationId: openapi
+      summary: This document.
+      security: [{}]
+      responses:
+        '200':
+          description: OpenAPI 3.1 YAML.
+          content:
+            application/yaml:
+              schema: {type: string}
+components:
+  securitySchemes:
+    bearer:
+      type: http
+      scheme: bearer
+      description: Required when the server runs with LGSF_API_TOKENS.
+  parameters:
+    JobId:
+      name: id
+      in: path
+      required: true
+      schema: {type: string}
+  responses:
+    Problem:
+      description: |
+        Error. Codes: 400 `invalid_multipart`, `missing_file`, `duplicate_field`,
+        `unknown_field`, `invalid_field`, `invalid_idempotency_key`, `invalid_query`;
+        401 `unauthorized`; 404 `job_not_found`, `result_not_found`, `not_found`;
+        405 `method_not_allowed`; 409 `job_not_finished`, `job_not_succeeded`,
+        `job_finished`; 413 `upload_too_large`, `field_too_large`; 415
+        `unsupported_format`, `multipart_required`; 422 `malformed_cloud`,
+        `degenerate_cloud`, `too_many_points`, `invalid_params`, `invalid_webhook`,
+        `idempotency_key_reused`; 500 `internal_error`; 503 `queue_full`.
+      content:
+        application/problem+json:
+          schema: {$ref: '#/components/schemas/Problem'}
+  schemas:
+    Status:
+      type: string
+      enum: [enqueued, processing, succeeded, failed, canceled]
+    Problem:
+      type: object
+      required: [type, title, status, detail, code]
+      additionalProperties: false
+      properties:
+        type: {type: string, format: uri}
+        title: {type: string}
+        status: {type: integer}
+        detail: {type: string}
+        code: {type: string}
+    Progress:
+      type: object
+      required: [stage, step, total_steps, loss]
+      additionalProperties: false
+      properties:
+        stage:
+          type: string
+          enum: [sampling, fitting, inference, denoising, meshing]
+        step: {type: integer, minimum: 0}
+        total_steps: {type: integer, minimum: 0}
+        loss: {type: [number, 'null']}
+    Attempt:
+      type: object
+      required: [attempt, outcome, error, started_at, ended_at]
+      additionalProperties: false
+      properties:
+        attempt: {type: integer, minimum: 1}
+        outcome:
+          type: string
+          enum: [succeeded, failed, canceled, lost]
+        error: {type: [string, 'null']}
+        started_at: {type: [string, 'null'], format: date-time}
+        ended_at: {type: string, format: date-time}
+    Results:
+      type: object
+      description: URLs of the result files, present once the job succeeded.
+      additionalProperties: false
+      properties:
+        normals: {type: string}
+        denoised: {type: string}
+        mesh: {type: string}
+        mesh_obj: {type: string}
+        summary: {type: string}
+    Job:
+      type: object
+      required: [id, status, attempt, max_attempts, params, input, progress, error, cancel_requested,
+                 webhook, enqueued_at, started_at, finished_at, results]
+      additionalProperties: false
+      properties:
+        id: {type: string, description: UUIDv7}
+        status: {$ref: '#/components/schemas/Status'}
+        attempt: {type: integer, minimum: 0, description: Attempts claimed so far.}
+        max_attempts: {type: integer, minimum: 1}
+        params: {type: object, description: The submitted params.}
+        input:
+          type: object
+          required: [name, bytes, points]
+          additionalProperties: false
+          properties:
+            name: {type: string}
+            bytes: {type: integer}
+            points: {type: integer}
+        progress:
+          oneOf:
+            - {$ref: '#/components/schemas/Progress'}
+            - {type: 'null'}
+        error: {type: [string, 'null']}
+        cancel_requested: {type: boolean}
+        webhook: {type: [string, 'null']}
+        enqueued_at: {type: string, format: date-time}
+        started_at: {type: [string, 'null'], format: date-time, description: Start of the latest attempt.}
+        finished_at: {type: [string, 'null'], format: date-time}
+        results: {$ref: '#/components/schemas/Results'}
+        attempts:
+          type: array
+          description: Ended attempts (GET /jobs/{id} only), the error history of a job.
+          items: {$ref: '#/components/schemas/Attempt'}
+    JobList:
+      type: object
+      required: [jobs, limit, next]
+      additionalProperties: false
+      properties:
+        jobs:
+          type: array
+          items: {$ref: '#/components/schemas/Job'}
+        limit: {type: integer}
+        next: {type: [string, 'null'], description: Pass as `from` for the next page.}
+    Health:
+      type: object
+      required: [status, queue_depth, workers, busy_workers, version]
+      additionalProperties: false
+      properties:
+        status: {type: string, enum: [ok]}
+        queue_depth: {type: integer}
+        workers: {type: integer}
+        busy_workers: {type: integer}
+        version: {type: string}

@@ -1,0 +1,117 @@
+//! `lgsf fit` and `lgsf eval` through the real binary: outputs that parse, rejected inputs
+//! that leave nothing behind.
+
+use std::path::Path;
+use std::process::Command;
+
+fn lgsf() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_lgsf"))
+}
+
+/// A noisy unit sphere around (3, 4, 5) as ASCII PLY with a color per point.
+fn write_sphere_ply(path: &Path, n: usize) {
+    let mut text = format!(
+        "ply\nformat ascii 1.0\nelement vertex {n}\nproperty float x\nproperty float y\nproperty float z\nproperty uchar red\nend_header\n"
+    );
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    for i in 0..n {
+        let z = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
+        let r = (1.0 - z * z).sqrt();
+        let t = golden * i as f64;
+        let wobble = 1.0 + 0.01 * ((i * 7919) % 13) as f64 / 13.0;
+        text.push_str(&format!("{} {} {} {}\n", 3.0 + wobble * r * t.cos(), 4.0 + wobble * r * t.sin(), 5.0 + wobble * z, i % 256));
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+#[test]
+fn fit_writes_every_result_in_input_coordinates() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = dir.path().join("sphere.ply");
+    write_sphere_ply(&input, 1500);
+    let out = dir.path().join("out");
+    let status = lgsf()
+        .args(["fit", input.to_str().unwrap(), "-o", out.to_str().unwrap(), "--quiet", "--preset", "tiny", "--max-iter", "150"])
+        .args(["--mesh-obj", "true", "--threads", "2"])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let normals = lgsf_io::read_point_cloud(&out.join("normals.ply")).unwrap();
+    assert_eq!(normals.len(), 1500);
+    assert_eq!(normals.extra.len(), 1, "the color property is kept");
+    let n = normals.normals.as_ref().unwrap();
+    let outward = normals.positions.iter().zip(n).filter(|(p, n)| (p[0] - 3.0) * n[0] as f64 + (p[1] - 4.0) * n[1] as f64 + (p[2] - 5.0) * n[2] as f64 > 0.0).count();
+    assert!(outward >= 1490, "{outward} of 1500 normals point outward");
+    let denoised = lgsf_io::read_point_cloud(&out.join("denoised.ply")).unwrap();
+    assert_eq!(denoised.len(), 1500);
+    let mesh = lgsf_io::read_mesh_ply(&out.join("mesh.ply")).unwrap();
+    let radius: f64 = mesh.vertices.iter().map(|v| ((v[0] - 3.0).powi(2) + (v[1] - 4.0).powi(2) + (v[2] - 5.0).powi(2)).sqrt()).sum::<f64>() / mesh.vertices.len() as f64;
+    assert!((radius - 1.005).abs() < 0.03, "mesh mean radius {radius}");
+    assert!(out.join("mesh.obj").exists());
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["input_points"], 1500);
+    assert_eq!(summary["config"]["max_iter"], 150);
+    assert!(summary["stage_seconds"].as_array().unwrap().len() >= 4);
+}
+
+#[test]
+fn rejected_input_writes_nothing_and_says_why() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases: [(&str, &[u8], &str); 4] = [
+        ("nan.xyz", b"0 0 0\n1 nan 0\n", "NaN"),
+        ("few.xyz", b"0 0 0\n1 0 0\n0 1 0\n", "at least 32"),
+        ("bad.dat", b"\x00\x01\x02", "unknown point-cloud format"),
+        ("cut.ply", b"ply\nformat binary_little_endian 1.0\nelement vertex 100\nproperty float x\nproperty float y\nproperty float z\nend_header\n\x00\x00", "truncated"),
+    ];
+    for (name, body, expected) in cases {
+        let input = dir.path().join(name);
+        std::fs::write(&input, body).unwrap();
+        let out = dir.path().join(format!("out-{name}"));
+        let result = lgsf().args(["fit", input.to_str().unwrap(), "-o", out.to_str().unwrap(), "--quiet"]).output().unwrap();
+        assert!(!result.status.success(), "{name} was accepted");
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert!(stderr.contains(name) && stderr.contains(expected), "{name}: {stderr}");
+        assert!(!out.exists(), "{name}: the output directory was created");
+    }
+    let result = lgsf().args(["fit", "x.ply", "-o", "y", "--max-iters", "3"]).output().unwrap();
+    assert!(!result.status.success());
+}
+
+#[test]
+fn eval_reports_rmse_per_variant() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("normals");
+    std::fs::create_dir_all(data.join("list")).unwrap();
+    // a clean and a noisy sphere in PCPNet layout, with exact normals
+    let n = 1200;
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    for (name, noise) in [("ball", 0.0), ("ball_noise_white_1.00e-01", 0.01)] {
+        let (mut xyz, mut nrm) = (String::new(), String::new());
+        for i in 0..n {
+            let z = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
+            let r = (1.0 - z * z).sqrt();
+            let t = golden * i as f64;
+            let p = [r * t.cos(), r * t.sin(), z];
+            let s = 1.0 + noise * (((i * 104729) % 17) as f64 / 8.0 - 1.0);
+            xyz.push_str(&format!("{} {} {}\n", s * p[0], s * p[1], s * p[2]));
+            nrm.push_str(&format!("{} {} {}\n", p[0], p[1], p[2]));
+        }
+        std::fs::write(data.join(format!("{name}.xyz")), xyz).unwrap();
+        std::fs::write(data.join(format!("{name}.normals")), nrm).unwrap();
+    }
+    std::fs::write(data.join("list/all.txt"), "ball\nball_noise_white_1.00e-01\n").unwrap();
+    let report = dir.path().join("report");
+    let status = lgsf()
+        .args(["eval", "--data", data.to_str().unwrap(), "--list", data.join("list/all.txt").to_str().unwrap()])
+        .args(["-o", report.to_str().unwrap(), "--preset", "tiny", "--max-iter", "120", "--threads", "2"])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(report.join("report.json")).unwrap()).unwrap();
+    for variant in ["none", "high"] {
+        let rmse = json["per_variant"][variant]["rmse_oriented"].as_f64().unwrap();
+        assert!(rmse < 10.0, "{variant}: oriented RMSE {rmse} on a sphere");
+    }
+    let md = std::fs::read_to_string(report.join("report.md")).unwrap();
+    assert!(md.contains("| oriented RMSE (deg) |"), "{md}");
+}

@@ -1,0 +1,484 @@
+//! End-to-end tests of the HTTP API against the real `lgsf serve` binary and real fits
+//! (tiny preset). Every response is also checked against `openapi.yaml`.
+
+mod common;
+
+use common::*;
+use serde_json::Value;
+use std::time::{Duration, Instant};
+
+const MINUTE: Duration = Duration::from_secs(60);
+
+#[test]
+fn upload_poll_events_and_download_every_result() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let server = TestServer::start(dir.path(), &["--progress-interval", "100ms"]);
+    let spec = Spec::load();
+    let client = client();
+
+    let params = tiny(60, &["normals", "denoise", "mesh"]);
+    let form = reqwest::blocking::multipart::Form::new()
+        .part("file", reqwest::blocking::multipart::Part::bytes(sphere_ply(2000, 1)).file_name("scan.ply"))
+        .text("params", params.clone());
+    let response = client.post(server.url("/jobs")).multipart(form).send().unwrap();
+    let location = response.headers()["location"].to_str().unwrap().to_owned();
+    let (status, job) = spec.check_response("post", "/jobs", response);
+    assert_eq!(status, 202);
+    let id = job["id"].as_str().unwrap().to_owned();
+    assert_eq!(location, format!("/jobs/{id}"));
+    assert_eq!(job["status"], "enqueued");
+    assert_eq!(job["input"]["points"], 2000);
+    assert_eq!(job["params"], serde_json::from_str::<Value>(&params).unwrap());
+
+    // Follow the events from the start; the stream ends after the final event.
+    let mut events = SseStream::open(&server, &id, None);
+    assert_eq!(events.status, 200);
+    spec.check("get", "/jobs/{id}/events", 200, &events.content_type, None);
+    let all = events.rest();
+    let names: Vec<&str> = all.iter().map(|e| e.event.as_str()).collect();
+    assert!(matches!(names[0], "snapshot" | "completed"), "{names:?}");
+    assert_eq!(*names.last().unwrap(), "completed", "{names:?}");
+    assert!(all.windows(2).all(|w| w[0].id < w[1].id), "ids increase: {all:?}");
+    if names[0] == "snapshot" {
+        assert!(names.contains(&"progress"), "{names:?}");
+        if all[0].data["status"] == "enqueued" {
+            let status = all.iter().find(|e| e.event == "status").expect("a status event on the claim");
+            assert_eq!(status.data["status"], "processing");
+        }
+        let progress = all.iter().find(|e| e.event == "progress").unwrap();
+        assert!(progress.data["stage"].is_string() && progress.data["total_steps"].as_u64() > Some(0), "{progress:?}");
+    }
+
+    let (status, job) = spec.check_response("get", "/jobs/{id}", client.get(server.url(&location)).send().unwrap());
+    assert_eq!(status, 200);
+    assert_eq!(job["status"], "succeeded", "{job}");
+    assert_eq!(job["attempt"], 1);
+    assert_eq!(job["attempts"].as_array().unwrap().len(), 1);
+    assert!(job["finished_at"].is_string() && job["started_at"].is_string());
+
+    let fetch = |key: &str| {
+        let url = job["results"][key].as_str().unwrap_or_else(|| panic!("no {key} in {job}"));
+        let response = client.get(server.url(url)).send().unwrap();
+        assert_eq!(response.status(), 200);
+        let content_type = response.headers()["content-type"].to_str().unwrap().to_owned();
+        spec.check("get", "/jobs/{id}/results/{name}", 200, &content_type, None);
+        let path = dir.path().join(format!("download-{}", url.rsplit('/').next().unwrap()));
+        std::fs::write(&path, response.bytes().unwrap()).unwrap();
+        path
+    };
+    let normals = lgsf_io::read_point_cloud(&fetch("normals")).unwrap();
+    assert_eq!(normals.len(), 2000);
+    let n = normals.normals.as_ref().expect("normals.ply has normals");
+    assert!(n.iter().all(|v| ((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt() - 1.0).abs() < 1e-3));
+    let denoised = lgsf_io::read_point_cloud(&fetch("denoised")).unwrap();
+    assert_eq!(denoised.len(), 2000);
+    let mesh = lgsf_io::read_mesh_ply(&fetch("mesh")).unwrap();
+    assert!(!mesh.faces.is_empty());
+    let summary: Value = serde_json::from_slice(&std::fs::read(fetch("summary")).unwrap()).unwrap();
+    assert_eq!(summary["input_points"], 2000);
+
+    let (status, body) =
+        spec.check_response("get", "/jobs/{id}/results/{name}", client.get(server.url(&format!("/jobs/{id}/results/mesh.obj"))).send().unwrap());
+    assert_eq!((status, body["code"].as_str()), (404, Some("result_not_found")));
+
+    let (status, _) = spec.check_response("get", "/health", client.get(server.url("/health")).send().unwrap());
+    assert_eq!(status, 200);
+    let (status, text) = spec.check_response("get", "/metrics", client.get(server.url("/metrics")).send().unwrap());
+    assert_eq!(status, 200);
+    let text = text.as_str().unwrap();
+    assert!(text.contains("lgsf_jobs{status=\"succeeded\"} 1"), "{text}");
+    assert!(text.contains("lgsf_fit_duration_seconds_count 1"), "{text}");
+    assert!(text.contains("lgsf_queue_wait_seconds_bucket"), "{text}");
+    let served = client.get(server.url("/openapi.yaml")).send().unwrap().text().unwrap();
+    assert_eq!(served, std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../openapi.yaml")).unwrap());
+    let (status, body) = spec.check_response("get", "/jobs/{id}", client.get(server.url("/jobs/nope")).send().unwrap());
+    assert_eq!((status, body["code"].as_str()), (404, Some("job_not_found")));
+}
+
+#[test]
+fn invalid_uploads_are_rejected_before_queueing() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let server = TestServer::start(dir.path(), &["--max-upload-bytes", "100000", "--max-points", "1500"]);
+    let spec = Spec::load();
+    let check = |response: reqwest::blocking::Response, status: u16, code: &str| -> Value {
+        let (got, body) = spec.check_response("post", "/jobs", response);
+        assert_eq!((got, body["code"].as_str()), (status, Some(code)), "{body}");
+        body
+    };
+
+    // Over --max-upload-bytes: 413, and the partial file is gone.
+    check(submit(&server, sphere_ply(4000, 2), "big.ply", None, &[]), 413, "upload_too_large");
+    assert_eq!(std::fs::read_dir(dir.path().join("staging")).unwrap().count(), 0, "partial upload removed");
+    // Unknown format: 415.
+    check(submit(&server, vec![0u8, 159, 146, 150, 1, 2, 3], "scan.bin", None, &[]), 415, "unsupported_format");
+    // Unreadable: 422 with the parser's message (file name and line).
+    let mut bad = String::from_utf8(sphere_ply(100, 3)).unwrap();
+    bad = bad.replacen("\n0", "\nnot-a-number", 1).replacen("\n-0", "\nnot-a-number", 1);
+    let body = check(submit(&server, bad.into_bytes(), "bad.ply", None, &[]), 422, "malformed_cloud");
+    assert!(body["detail"].as_str().unwrap().starts_with("bad.ply: line"), "{body}");
+    // Degenerate (collinear, and too few points): 422.
+    let line: String = (0..100).map(|i| format!("{i} {} {}\n", 2 * i, 3 * i)).collect();
+    check(submit(&server, line.into_bytes(), "line.xyz", None, &[]), 422, "degenerate_cloud");
+    check(submit(&server, sphere_ply(10, 4), "few.ply", None, &[]), 422, "degenerate_cloud");
+    // Over --max-points: 422.
+    let body = check(submit(&server, sphere_ply(2000, 5), "many.ply", None, &[]), 422, "too_many_points");
+    assert!(body["detail"].as_str().unwrap().contains("1500"), "{body}");
+    // Bad params: 422.
+    check(submit(&server, sphere_ply(500, 6), "scan.ply", Some(r#"{"max_iters": 5}"#), &[]), 422, "invalid_params");
+    check(submit(&server, sphere_ply(500, 6), "scan.ply", Some("{not json"), &[]), 422, "invalid_params");
+    // Shape errors: 400.
+    let form = reqwest::blocking::multipart::Form::new().text("params", "{}");
+    check(client().post(server.url("/jobs")).multipart(form).send().unwrap(), 400, "missing_file");
+    check(client().post(server.url("/jobs")).body("x").send().unwrap(), 415, "multipart_required");
+
+    // None of them became a job.
+    let list: Value = client().get(server.url("/jobs")).send().unwrap().json().unwrap();
+    assert_eq!(list["jobs"].as_array().unwrap().len(), 0, "{list}");
+    // Problems everywhere, unknown routes included.
+    let response = client().get(server.url("/nope")).send().unwrap();
+    assert_eq!(response.status(), 404);
+    assert_eq!(response.headers()["content-type"], "application/problem+json");
+}
+
+#[test]
+fn full_queue_is_503_and_unfinished_results_are_409() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let server = TestServer::start(dir.path(), &["--workers", "1", "--max-queued", "1"]);
+    let spec = Spec::load();
+    let running = submit_ok(&server, sphere_ply(1000, 7), &endless());
+    let running_id = running["id"].as_str().unwrap();
+    wait_running(&server, running_id);
+    let queued = submit_ok(&server, sphere_ply(1000, 8), &endless());
+    let queued_id = queued["id"].as_str().unwrap();
+
+    let response = submit(&server, sphere_ply(1000, 9), "scan.ply", Some(&endless()), &[]);
+    assert_eq!(response.headers()["retry-after"], "30");
+    let (status, body) = spec.check_response("post", "/jobs", response);
+    assert_eq!((status, body["code"].as_str()), (503, Some("queue_full")));
+
+    for id in [running_id, queued_id] {
+        let url = server.url(&format!("/jobs/{id}/results/normals.ply"));
+        let (status, body) = spec.check_response("get", "/jobs/{id}/results/{name}", client().get(url).send().unwrap());
+        assert_eq!((status, body["code"].as_str()), (409, Some("job_not_finished")));
+    }
+    for id in [queued_id, running_id] {
+        client().post(server.url(&format!("/jobs/{id}/cancel"))).send().unwrap();
+        wait_status(&server, id, "canceled", MINUTE);
+    }
+}
+
+#[test]
+fn idempotency_key_returns_the_same_job_or_422() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let server = TestServer::start(dir.path(), &["--workers", "1"]);
+    let spec = Spec::load();
+    let file = sphere_ply(1000, 10);
+    let params = tiny(20, &["normals"]);
+    let key = [("Idempotency-Key", "abc-123")];
+    let first = submit(&server, file.clone(), "scan.ply", Some(&params), &key);
+    let (status, first) = spec.check_response("post", "/jobs", first);
+    assert_eq!(status, 202);
+    let again = submit(&server, file.clone(), "scan.ply", Some(&params), &key);
+    let (status, again) = spec.check_response("post", "/jobs", again);
+    assert_eq!(status, 202);
+    assert_eq!(first["id"], again["id"], "same key + same body = same job");
+
+    let other_params = tiny(21, &["normals"]);
+    let other = submit(&server, file.clone(), "scan.ply", Some(&other_params), &key);
+    let (status, body) = spec.check_response("post", "/jobs", other);
+    assert_eq!((status, body["code"].as_str()), (422, Some("idempotency_key_reused")));
+    let other_file = submit(&server, sphere_ply(1000, 11), "scan.ply", Some(&params), &key);
+    assert_eq!(other_file.status(), 422);
+
+    let fresh = submit(&server, file.clone(), "scan.ply", Some(&params), &[("Idempotency-Key", "other")]);
+    let (status, fresh) = spec.check_response("post", "/jobs", fresh);
+    assert_eq!(status, 202);
+    assert_ne!(fresh["id"], first["id"]);
+    let plain = submit_ok(&server, file, &params);
+    assert_ne!(plain["id"], first["id"], "no key, new job");
+
+    let list: Value = client().get(server.url("/jobs")).send().unwrap().json().unwrap();
+    assert_eq!(list["jobs"].as_array().unwrap().len(), 3, "{list}");
+    for job in list["jobs"].as_array().unwrap() {
+        wait_status(&server, job["id"].as_str().unwrap(), "succeeded", MINUTE);
+    }
+}
+
+#[test]
+fn cancel_queued_and_running_then_delete() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let server = TestServer::start(dir.path(), &["--workers", "1"]);
+    let spec = Spec::load();
+    let client = client();
+    let running = submit_ok(&server, sphere_ply(1000, 12), &endless())["id"].as_str().unwrap().to_owned();
+    wait_running(&server, &running);
+    let queued = submit_ok(&server, sphere_ply(1000, 13), &endless())["id"].as_str().unwrap().to_owned();
+
+    // Deleting a live job is refused.
+    let (status, body) = spec.check_response("delete", "/jobs/{id}", client.delete(server.url(&format!("/jobs/{running}"))).send().unwrap());
+    assert_eq!((status, body["code"].as_str()), (409, Some("job_not_finished")));
+
+    // Queued: canceled at once.
+    let (status, job) = spec.check_response("post", "/jobs/{id}/cancel", client.post(server.url(&format!("/jobs/{queued}/cancel"))).send().unwrap());
+    assert_eq!((status, job["status"].as_str()), (200, Some("canceled")));
+
+    // Running: asked to stop, stops at its next step.
+    let asked = Instant::now();
+    let (status, job) = spec.check_response("post", "/jobs/{id}/cancel", client.post(server.url(&format!("/jobs/{running}/cancel"))).send().unwrap());
+    assert_eq!((status, job["cancel_requested"].as_bool()), (202, Some(true)));
+    let job = wait_status(&server, &running, "canceled", MINUTE);
+    assert!(asked.elapsed() < Duration::from_secs(5), "cancel took {:?}", asked.elapsed());
+    assert_eq!(job["attempts"][0]["outcome"], "canceled");
+    let url = server.url(&format!("/jobs/{running}/results/normals.ply"));
+    let (status, body) = spec.check_response("get", "/jobs/{id}/results/{name}", client.get(url).send().unwrap());
+    assert_eq!((status, body["code"].as_str()), (409, Some("job_not_succeeded")));
+
+    // Canceling again is fine; deleting removes the row and the files.
+    let again = client.post(server.url(&format!("/jobs/{running}/cancel"))).send().unwrap();
+    assert_eq!(again.status(), 200);
+    for id in [&running, &queued] {
+        let response = client.delete(server.url(&format!("/jobs/{id}"))).send().unwrap();
+        let (status, _) = spec.check_response("delete", "/jobs/{id}", response);
+        assert_eq!(status, 204);
+        assert!(!dir.path().join("jobs").join(id).exists(), "artifacts removed");
+        let (status, _) = spec.check_response("get", "/jobs/{id}", client.get(server.url(&format!("/jobs/{id}"))).send().unwrap());
+        assert_eq!(status, 404);
+    }
+    let (status, _) = spec.check_response("delete", "/jobs/{id}", client.delete(server.url("/jobs/unknown")).send().unwrap());
+    assert_eq!(status, 404);
+}
+
+#[test]
+fn list_is_newest_first_paginated_and_filtered() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let server = TestServer::start(dir.path(), &["--workers", "1"]);
+    let spec = Spec::load();
+    let running = submit_ok(&server, sphere_ply(1000, 14), &endless())["id"].as_str().unwrap().to_owned();
+    wait_running(&server, &running);
+    let mut ids = vec![running.clone()];
+    for seed in 0..4 {
+        ids.push(submit_ok(&server, sphere_ply(500, 20 + seed), &endless())["id"].as_str().unwrap().to_owned());
+    }
+    let mut seen = Vec::new();
+    let mut from: Option<String> = None;
+    for _page in 0..10 {
+        let mut url = server.url("/jobs?limit=2");
+        if let Some(from) = &from {
+            url.push_str(&format!("&from={from}"));
+        }
+        let (status, page) = spec.check_response("get", "/jobs", client().get(url).send().unwrap());
+        assert_eq!(status, 200);
+        let jobs = page["jobs"].as_array().unwrap();
+        assert!(jobs.len() <= 2);
+        seen.extend(jobs.iter().map(|j| j["id"].as_str().unwrap().to_owned()));
+        match page["next"].as_str() {
+            Some(next) => from = Some(next.to_owned()),
+            None => break,
+        }
+    }
+    let newest_first: Vec<String> = ids.iter().rev().cloned().collect();
+    assert_eq!(seen, newest_first);
+
+    let (_, enqueued) = spec.check_response("get", "/jobs", client().get(server.url("/jobs?status=enqueued")).send().unwrap());
+    assert_eq!(enqueued["jobs"].as_array().unwrap().len(), 4);
+    let (_, processing) = spec.check_response("get", "/jobs", client().get(server.url("/jobs?status=processing")).send().unwrap());
+    assert_eq!(processing["jobs"][0]["id"], running.as_str());
+    let (status, body) = spec.check_response("get", "/jobs", client().get(server.url("/jobs?status=sleeping")).send().unwrap());
+    assert_eq!((status, body["code"].as_str()), (400, Some("invalid_query")));
+    let (status, _) = spec.check_response("get", "/jobs", client().get(server.url("/jobs?limit=0")).send().unwrap());
+    assert_eq!(status, 400);
+    for id in ids.iter().rev() {
+        client().post(server.url(&format!("/jobs/{id}/cancel"))).send().unwrap();
+    }
+    wait_status(&server, &running, "canceled", MINUTE);
+}
+
+#[test]
+fn sse_resumes_with_last_event_id_and_serves_several_subscribers() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let server = TestServer::start(dir.path(), &["--workers", "1", "--progress-interval", "100ms"]);
+    let id = submit_ok(&server, sphere_ply(1000, 30), &endless())["id"].as_str().unwrap().to_owned();
+    wait_running(&server, &id);
+
+    let mut first = SseStream::open(&server, &id, None);
+    let snapshot = first.next_event().unwrap();
+    assert_eq!(snapshot.event, "snapshot");
+    assert_eq!(snapshot.data["status"], "processing");
+    let mut last = snapshot.id;
+    for _ in 0..3 {
+        let event = first.next_event().unwrap();
+        assert_eq!(event.event, "progress");
+        assert!(event.id > last);
+        last = event.id;
+    }
+    drop(first);
+
+    // A second, concurrent subscriber.
+    let mut other = SseStream::open(&server, &id, None);
+    assert_eq!(other.next_event().unwrap().event, "snapshot");
+
+    // Resume: nothing at or before `last` again; the job moved on, so a fresh snapshot comes first.
+    let mut resumed = SseStream::open(&server, &id, Some(last));
+    let event = resumed.next_event().unwrap();
+    assert!(event.id > last, "{event:?} after {last}");
+    let next = resumed.next_event().unwrap();
+    assert!(next.id > event.id);
+
+    client().post(server.url(&format!("/jobs/{id}/cancel"))).send().unwrap();
+    let tail = resumed.rest();
+    assert_eq!(tail.last().unwrap().event, "canceled", "{tail:?}");
+    let final_id = tail.last().unwrap().id;
+    let other_tail = other.rest();
+    assert_eq!(other_tail.last().unwrap().event, "canceled");
+    assert_eq!(other_tail.last().unwrap().id, final_id);
+
+    // After the final event: a late subscriber gets it at once; a caught-up one gets 204.
+    let mut late = SseStream::open(&server, &id, None);
+    let events = late.rest();
+    assert_eq!(events.len(), 1);
+    assert_eq!(events[0].event, "canceled");
+    let done = SseStream::open(&server, &id, Some(final_id));
+    assert_eq!(done.status, 204);
+    Spec::load().check("get", "/jobs/{id}/events", 204, "", None);
+}
+
+#[test]
+fn health_answers_fast_while_all_workers_are_busy() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let server = TestServer::start(dir.path(), &["--workers", "2", "--threads-per-job", "1"]);
+    let ids: Vec<String> =
+        (0..2).map(|s| submit_ok(&server, sphere_ply(2000, 40 + s), &endless())["id"].as_str().unwrap().to_owned()).collect();
+    for id in &ids {
+        wait_running(&server, id);
+    }
+    let mut worst = Duration::ZERO;
+    for _ in 0..20 {
+        let started = Instant::now();
+        let health: Value = client().get(server.url("/health")).send().unwrap().json().unwrap();
+        worst = worst.max(started.elapsed());
+        assert_eq!(health["busy_workers"], 2, "{health}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(worst < Duration::from_secs(1), "slowest /health took {worst:?}");
+    let metrics = client().get(server.url("/metrics")).send().unwrap().text().unwrap();
+    assert!(metrics.contains("lgsf_jobs{status=\"processing\"} 2"), "{metrics}");
+    assert!(metrics.contains("lgsf_workers_busy 2"), "{metrics}");
+    for id in &ids {
+        client().post(server.url(&format!("/jobs/{id}/cancel"))).send().unwrap();
+    }
+    for id in &ids {
+        wait_status(&server, id, "canceled", MINUTE);
+    }
+}
+
+#[test]
+fn tokens_public_bind_and_config_precedence() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let server = TestServer::start_with(dir.path(), &[], &[("LGSF_API_TOKENS", "alpha,beta")]);
+    let spec = Spec::load();
+    let (status, body) = spec.check_response("get", "/jobs", client().get(server.url("/jobs")).send().unwrap());
+    assert_eq!((status, body["code"].as_str()), (401, Some("unauthorized")));
+    let wrong = client().get(server.url("/jobs")).bearer_auth("gamma").send().unwrap();
+    assert_eq!(wrong.status(), 401);
+    let ok = client().get(server.url("/jobs")).bearer_auth("beta").send().unwrap();
+    assert_eq!(ok.status(), 200);
+    assert_eq!(client().get(server.url("/health")).send().unwrap().status(), 200, "health needs no token");
+    drop(server);
+
+    // No tokens, public address: refused unless --insecure-public.
+    let refused = std::process::Command::new(env!("CARGO_BIN_EXE_lgsf"))
+        .args(["serve", "--listen", "0.0.0.0:0", "--data-dir"])
+        .arg(dir.path())
+        .env_remove("LGSF_API_TOKENS")
+        .output()
+        .unwrap();
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("non-loopback"), "{refused:?}");
+
+    // flags > environment > file > defaults.
+    let file = dir.path().join("lgsf.toml");
+    std::fs::write(&file, "workers = 3\nmax_points = 1234\n").unwrap();
+    let file_arg = file.to_str().unwrap();
+    let workers = |args: &[&str], env: &[(&str, &str)]| -> Value {
+        let server = TestServer::start_with(dir.path(), args, env);
+        client().get(server.url("/health")).send().unwrap().json::<Value>().unwrap()["workers"].clone()
+    };
+    assert_eq!(workers(&["--config", file_arg], &[]), 3);
+    assert_eq!(workers(&["--config", file_arg], &[("LGSF_WORKERS", "2")]), 2);
+    assert_eq!(workers(&["--config", file_arg, "--workers", "1"], &[("LGSF_WORKERS", "2")]), 1);
+    assert_eq!(workers(&[], &[("LGSF_CONFIG", file_arg)]), 3);
+}
+
+#[test]
+fn webhook_receives_the_finished_job_and_results_expire() {
+    let _serial = serial();
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let hook = format!("http://{}/done", listener.local_addr().unwrap());
+    let dir = tempfile::tempdir().unwrap();
+    let server = TestServer::start(
+        dir.path(),
+        &["--keep-results", "2s", "--heartbeat-interval", "200ms", "--stale-after", "10s"],
+    );
+    let form = reqwest::blocking::multipart::Form::new()
+        .part("file", reqwest::blocking::multipart::Part::bytes(sphere_ply(1000, 60)).file_name("scan.ply"))
+        .text("params", tiny(20, &["normals"]))
+        .text("webhook", hook);
+    let job: Value = client().post(server.url("/jobs")).multipart(form).send().unwrap().json().unwrap();
+    let id = job["id"].as_str().unwrap().to_owned();
+
+    // The webhook POSTs the terminal job as JSON.
+    listener.set_nonblocking(false).unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        use std::io::{Read, Write};
+        let (mut socket, _) = listener.accept().unwrap();
+        socket.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+        let mut request = Vec::new();
+        let mut buf = [0u8; 8192];
+        while let Ok(n) = socket.read(&mut buf) {
+            if n == 0 {
+                break;
+            }
+            request.extend_from_slice(&buf[..n]);
+            let text = String::from_utf8_lossy(&request);
+            if let Some((head, body)) = text.split_once("\r\n\r\n") {
+                let length = head
+                    .lines()
+                    .find_map(|l| l.to_ascii_lowercase().strip_prefix("content-length:").map(|v| v.trim().parse::<usize>().unwrap()))
+                    .unwrap_or(0);
+                if body.len() >= length {
+                    let _ = socket.write_all(b"HTTP/1.1 204 No Content\r\nconnection: close\r\n\r\n");
+                    let _ = tx.send((head.to_owned(), body.to_owned()));
+                    return;
+                }
+            }
+        }
+    });
+    let (head, body) = rx.recv_timeout(MINUTE).expect("webhook delivered");
+    assert!(head.starts_with("POST /done"), "{head}");
+    let delivered: Value = serde_json::from_str(&body).unwrap();
+    assert_eq!((delivered["id"].as_str(), delivered["status"].as_str()), (Some(id.as_str()), Some("succeeded")));
+
+    // --keep-results: the row and the files go away.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while client().get(server.url(&format!("/jobs/{id}"))).send().unwrap().status() != 404 {
+        assert!(Instant::now() < deadline, "job not purged");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    assert!(!dir.path().join("jobs").join(&id).exists());
+    let form = reqwest::blocking::multipart::Form::new()
+        .part("file", reqwest::blocking::multipart::Part::bytes(sphere_ply(100, 62)).file_name("scan.ply"))
+        .text("webhook", "ftp://example.invalid/x");
+    let response = client().post(server.url("/jobs")).multipart(form).send().unwrap();
+    let body: Value = response.json().unwrap();
+    assert_eq!(body["code"], "invalid_webhook");
+}
