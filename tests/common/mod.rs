@@ -117,6 +117,11 @@ pub fn client() -> reqwest::blocking::Client {
     reqwest::blocking::Client::builder().timeout(Duration::from_secs(60)).build().unwrap()
 }
 
+/// The response's `Content-Type`, empty when it has none.
+pub fn content_type(response: &reqwest::blocking::Response) -> String {
+    response.headers().get("content-type").map(|v| v.to_str().unwrap().to_owned()).unwrap_or_default()
+}
+
 /// An ASCII PLY of `n` points on a noisy unit sphere (deterministic in `seed`).
 pub fn sphere_ply(n: usize, seed: u64) -> Vec<u8> {
     let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
@@ -237,8 +242,7 @@ impl SseStream {
         }
         let response = request.send().unwrap();
         let status = response.status().as_u16();
-        let content_type =
-            response.headers().get("content-type").map(|v| v.to_str().unwrap().to_owned()).unwrap_or_default();
+        let content_type = content_type(&response);
         Self { reader: BufReader::new(response), status, content_type }
     }
 
@@ -330,8 +334,7 @@ impl Spec {
     /// Checks a real response (reads the body) and returns it as JSON when it is JSON.
     pub fn check_response(&self, method: &str, path: &str, response: reqwest::blocking::Response) -> (u16, Value) {
         let status = response.status().as_u16();
-        let content_type =
-            response.headers().get("content-type").map(|v| v.to_str().unwrap().to_owned()).unwrap_or_default();
+        let content_type = content_type(&response);
         let text = response.text().unwrap();
         let body: Option<Value> = content_type.contains("json").then(|| serde_json::from_str(&text).unwrap());
         self.check(method, path, status, &content_type, body.as_ref());

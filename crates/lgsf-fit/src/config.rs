@@ -162,17 +162,20 @@ impl FitConfig {
     pub fn preset(preset: Preset) -> Self {
         let paper = Self::paper();
         let ours = Self { init_radius: 0.9, ..paper.clone() };
+        let small_batch = Self {
+            hidden_layers: 4,
+            skip_layer: 2,
+            queries_per_step: 250,
+            points_per_step: 125,
+            learning_rate: 2e-3,
+            ..ours.clone()
+        };
         match preset {
             Preset::Paper => paper,
-            Preset::Default => Self { max_iter: 2_000, warm_up: 200, learning_rate: 2e-3, ..ours },
-            Preset::Fast => Self {
-                hidden_layers: 4,
-                skip_layer: 2,
-                max_iter: 1_000,
-                warm_up: 100,
-                learning_rate: 2e-3,
-                ..ours.clone()
-            },
+            // Measured on the 20K-point benchmark (BENCHMARKS.md): at a fixed CPU budget, many
+            // small-batch steps of a 4x256 network beat fewer large-batch steps.
+            Preset::Default => Self { max_iter: 10_000, warm_up: 1_000, ..small_batch.clone() },
+            Preset::Fast => Self { max_iter: 5_000, warm_up: 500, ..small_batch },
             Preset::Tiny => Self {
                 hidden_layers: 4,
                 hidden_width: 64,

@@ -6,7 +6,7 @@ use lgsf_geom::PointIndex;
 use rayon::prelude::*;
 
 /// Rows per evaluation chunk.
-pub(crate) const EVAL_CHUNK: usize = 8192;
+pub(crate) const EVAL_CHUNK: usize = 4096;
 
 /// The field at a set of points: f, the unit gradient n (pointing inward, to f > 0) and the
 /// path-averaged normal nbar = normalize(n(x) + n(x - f(x) n(x))).

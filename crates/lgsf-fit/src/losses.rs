@@ -163,23 +163,33 @@ pub fn query_loss(row: &QueryRow<'_>, w: &LossWeights) -> (LossTerms, QueryGrad)
     (terms, grad)
 }
 
-/// The batch loss: the mean over queries of [`query_loss`] plus the mean of f(p)^2 over
-/// raw points. Fills the per-row derivatives (already divided by the batch sizes).
-pub fn step_loss(rows: &[QueryRow<'_>], f_raw: &[f32], w: &LossWeights, grads: &mut [QueryGrad], df_raw: &mut [f32]) -> LossTerms {
-    let inv_q = 1.0 / rows.len() as f64;
+/// The batch loss: the mean over the `queries` rows given by `row(i)` of [`query_loss`]
+/// plus the mean of f(p)^2 over raw points. Fills the per-row derivatives (already divided
+/// by the batch sizes); `terms` is scratch reused between steps. The sum runs in row order,
+/// so the result does not depend on the thread count's scheduling.
+pub fn step_loss<'a>(
+    queries: usize,
+    row: impl Fn(usize) -> QueryRow<'a> + Sync,
+    f_raw: &[f32],
+    w: &LossWeights,
+    grads: &mut [QueryGrad],
+    df_raw: &mut [f32],
+    terms: &mut Vec<LossTerms>,
+) -> LossTerms {
+    let inv_q = 1.0 / queries as f64;
     let inv_p = 1.0 / f_raw.len() as f64;
-    let sums = rows
-        .par_iter()
-        .zip(grads.par_iter_mut())
+    grads[..queries]
+        .par_iter_mut()
+        .enumerate()
         .with_min_len(256)
-        .map(|(row, out)| {
-            let (terms, g) = query_loss(row, w);
+        .map(|(i, out)| {
+            let (t, g) = query_loss(&row(i), w);
             *out = QueryGrad { f: g.f * inv_q, g: scale(g.g, inv_q), f_proj: g.f_proj * inv_q, g_proj: scale(g.g_proj, inv_q) };
-            terms
+            t
         })
-        .collect::<Vec<_>>();
+        .collect_into_vec(terms);
     let mut total = LossTerms::default();
-    for t in &sums {
+    for t in terms.iter() {
         total.sd += t.sd;
         total.v += t.v;
         total.d += t.d;

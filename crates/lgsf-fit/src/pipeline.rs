@@ -19,6 +19,8 @@ struct FittedField {
     points: Vec<[f32; 3]>,
     /// One noisy copy of them (the first copy of Q).
     queries: Vec<[f32; 3]>,
+    /// Size of the whole query set Q.
+    query_set_size: usize,
     /// Loss terms averaged over the last steps.
     final_loss: LossTerms,
 }
@@ -61,7 +63,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, progress: ProgressFn<'
     let norm = Normalization::from_points(&cloud.positions);
     let unit = norm.apply_all(&cloud.positions);
     let field = fit_field(&unit, config, &mut stages, cancel, &mut rng)?;
-    let query_points = field.queries.len();
+    let query_points = field.query_set_size;
     let fit_points = field.points.len();
     let final_loss = field.final_loss;
 
@@ -139,7 +141,7 @@ fn fit_field(points: &[[f32; 3]], config: &FitConfig, stages: &mut Stages<'_>, c
         Ok((fit_points, queries))
     })?;
     check(cancel)?;
-    stages.run(Stage::Fitting, |st| {
+    stages.run(Stage::Fitting, move |st| {
         let set = TrainingSet { points: &fit_points, queries: &queries.queries, knn: &queries.knn, knn_k: queries.knn_k };
         let mut trainer = Trainer::new(config, rng);
         let total = config.max_iter as u64;
@@ -160,9 +162,10 @@ fn fit_field(points: &[[f32; 3]], config: &FitConfig, stages: &mut Stages<'_>, c
                 st.report(Stage::Fitting, t as u64 + 1, total, Some(terms.total));
             }
         }
-        let n = fit_points.len();
-        let first_copy = queries.queries[..n].to_vec();
-        Ok(FittedField { net: trainer.net, points: fit_points.clone(), queries: first_copy, final_loss: tail_sum })
+        let query_set_size = queries.queries.len();
+        let mut first_copy = queries.queries;
+        first_copy.truncate(fit_points.len());
+        Ok(FittedField { net: trainer.net, points: fit_points, queries: first_copy, query_set_size, final_loss: tail_sum })
     })
 }
 

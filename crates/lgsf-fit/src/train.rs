@@ -97,6 +97,8 @@ pub struct Trainer {
     dg: Vec<f32>,
     df2: Vec<f32>,
     dg2: Vec<f32>,
+    projected: Vec<[f32; 3]>,
+    row_terms: Vec<LossTerms>,
 }
 
 impl Trainer {
@@ -129,6 +131,8 @@ impl Trainer {
             dg: vec![0.0; 3 * (bq + bp)],
             df2: vec![0.0; bq],
             dg2: vec![0.0; 3 * bq],
+            projected: Vec::with_capacity(bq),
+            row_terms: Vec::with_capacity(bq),
             scales,
             queries_per_step: bq,
             points_per_step: bp,
@@ -197,31 +201,25 @@ impl Trainer {
         }
         // pass 2: f, grad f at the projections q'
         let (f1, g1) = (self.first.f(), self.first.g());
-        let projected: Vec<[f32; 3]> = (0..bq)
-            .map(|r| {
-                let q = self.batch[r].map(|v| v as f64);
-                project(q, f1[r] as f64, [g1[3 * r] as f64, g1[3 * r + 1] as f64, g1[3 * r + 2] as f64]).map(|v| v as f32)
-            })
-            .collect();
-        self.second.load(&projected);
+        let v3 = |g: &[f32], r: usize| [g[3 * r] as f64, g[3 * r + 1] as f64, g[3 * r + 2] as f64];
+        self.projected.clear();
+        self.projected.extend((0..bq).map(|r| project(self.batch[r].map(f64::from), f1[r] as f64, v3(g1, r)).map(|v| v as f32)));
+        self.second.load(&self.projected);
         self.net.forward(&mut self.second, true);
 
         let (f2, g2) = (self.second.f(), self.second.g());
-        let v3 = |g: &[f32], r: usize| [g[3 * r] as f64, g[3 * r + 1] as f64, g[3 * r + 2] as f64];
-        let rows: Vec<QueryRow<'_>> = (0..bq)
-            .map(|r| QueryRow {
-                q: self.batch[r].map(|v| v as f64),
-                f: f1[r] as f64,
-                g: v3(g1, r),
-                f_proj: f2[r] as f64,
-                g_proj: v3(g2, r),
-                p_near: self.near[r].map(|v| v as f64),
-                n_near: self.near_normals[r],
-                targets: &self.targets[r * nscales..(r + 1) * nscales],
-            })
-            .collect();
-        let terms = step_loss(&rows, &f1[bq..bq + bp], &self.weights, &mut self.query_grads, &mut self.df_raw);
-        drop(rows);
+        let (batch, near, near_normals, targets) = (&self.batch, &self.near, &self.near_normals, &self.targets);
+        let row = |r: usize| QueryRow {
+            q: batch[r].map(f64::from),
+            f: f1[r] as f64,
+            g: v3(g1, r),
+            f_proj: f2[r] as f64,
+            g_proj: v3(g2, r),
+            p_near: near[r].map(f64::from),
+            n_near: near_normals[r],
+            targets: &targets[r * nscales..(r + 1) * nscales],
+        };
+        let terms = step_loss(bq, row, &f1[bq..bq + bp], &self.weights, &mut self.query_grads, &mut self.df_raw, &mut self.row_terms);
         for (r, qg) in self.query_grads.iter().enumerate() {
             self.df[r] = qg.f as f32;
             self.df2[r] = qg.f_proj as f32;

@@ -121,6 +121,15 @@ pub(crate) mod tests {
         all
     }
 
+    /// Brute-force sorted distances from point `i` of `points` to all the others.
+    pub(crate) fn brute_others(points: &[[f32; 3]], i: usize) -> Vec<f32> {
+        brute_sorted(points, points[i])
+            .into_iter()
+            .filter(|n| n.0 as usize != i)
+            .map(|n| n.1)
+            .collect()
+    }
+
     fn dist(a: [f32; 3], b: [f32; 3]) -> f32 {
         (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f32>().sqrt()
     }
@@ -177,13 +186,8 @@ pub(crate) mod tests {
         let index = PointIndex::new(&pts);
         for k in [1, 3, 10] {
             let got = index.kth_neighbor_distances(&pts, k);
-            for (i, p) in pts.iter().enumerate() {
-                let others: Vec<f32> = brute_sorted(&pts, *p)
-                    .into_iter()
-                    .filter(|n| n.0 as usize != i)
-                    .map(|n| n.1)
-                    .collect();
-                assert!((got[i] - others[k - 1]).abs() < 1e-5);
+            for (i, d) in got.iter().enumerate() {
+                assert!((d - brute_others(&pts, i)[k - 1]).abs() < 1e-5);
             }
         }
         // a line of points 1 apart: 2nd neighbour of an end point is 2 away

@@ -86,7 +86,7 @@ pub fn build_query_set(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::knn::tests::{brute_sorted, random_points};
+    use crate::knn::tests::{brute_others, brute_sorted, random_points};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 
@@ -145,12 +145,7 @@ mod tests {
         let copies = 1000;
         assert_eq!(set.queries.len(), copies * 100);
         for (i, p) in pts.iter().enumerate() {
-            let others: Vec<f32> = brute_sorted(&pts, *p)
-                .into_iter()
-                .filter(|n| n.0 as usize != i)
-                .map(|n| n.1)
-                .collect();
-            let expected = f64::from(others[2]) * 0.2; // N < 20000: scale = scale_base
+            let expected = f64::from(brute_others(&pts, i)[2]) * 0.2; // N < 20000: scale = scale_base
             for (a, &coord) in p.iter().enumerate() {
                 let var: f64 = (0..copies)
                     .map(|c| (f64::from(set.queries[c * 100 + i][a]) - f64::from(coord)).powi(2))

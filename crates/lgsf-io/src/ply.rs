@@ -439,9 +439,18 @@ impl RowCtx {
         self.elem.clone_from(&e.name);
         self.count = e.count;
         self.index = 0;
-        self.fixed = e.stride().map(|_| e.props.len());
         self.stride = e.stride();
+        self.fixed = self.stride.map(|_| e.props.len());
         self.min_row = e.min_row_size();
+    }
+
+    /// An error about the current row (`vertex 12: ...`), found at `location` of file `name`.
+    fn row_error(&self, name: &str, location: Location, message: &str) -> IoError {
+        IoError::malformed(
+            name,
+            location,
+            format!("{} {}: {message}", self.elem, self.index),
+        )
     }
 }
 
@@ -649,11 +658,8 @@ impl Body for AsciiBody<'_> {
     }
 
     fn error(&self, message: &str) -> IoError {
-        IoError::malformed(
-            self.name,
-            Location::Line(self.line),
-            format!("{} {}: {message}", self.ctx.elem, self.ctx.index),
-        )
+        self.ctx
+            .row_error(self.name, Location::Line(self.line), message)
     }
 }
 
@@ -779,11 +785,8 @@ impl<const BIG: bool> Body for BinaryBody<'_, BIG> {
     }
 
     fn error(&self, message: &str) -> IoError {
-        IoError::malformed(
-            self.name,
-            Location::Byte(self.row_start as u64),
-            format!("{} {}: {message}", self.ctx.elem, self.ctx.index),
-        )
+        self.ctx
+            .row_error(self.name, Location::Byte(self.row_start as u64), message)
     }
 
     fn skip_scalars(&mut self, ty: Scalar, n: usize) -> Result<(), IoError> {
@@ -828,29 +831,40 @@ enum Target {
     Skip,
 }
 
+/// Evaluates `$read` with `$body` bound to a `&mut` body cursor of `$header`'s encoding. A
+/// macro rather than a function taking a closure, so that each encoding's reader is
+/// monomorphized (no dynamic dispatch per scalar).
+macro_rules! with_body {
+    ($data:expr, $header:expr, $name:expr, $body:ident => $read:expr) => {
+        match $header.encoding {
+            PlyEncoding::Ascii => {
+                let $body = &mut AsciiBody::new($data, $header, $name);
+                $read
+            }
+            PlyEncoding::BinaryLittleEndian => {
+                let $body = &mut BinaryBody::<false>::new($data, $header, $name);
+                $read
+            }
+            PlyEncoding::BinaryBigEndian => {
+                let $body = &mut BinaryBody::<true>::new($data, $header, $name);
+                $read
+            }
+        }
+    };
+}
+
+/// Index of the `vertex` element, which clouds and meshes both need.
+fn vertex_element(header: &Header, name: &str) -> Result<usize, IoError> {
+    header
+        .element("vertex")
+        .ok_or_else(|| IoError::malformed(name, Location::File, "PLY file has no vertex element"))
+}
+
 /// Parses a PLY point cloud from bytes (no validation beyond the format itself).
 pub(crate) fn parse_ply_cloud(data: &[u8], name: &str) -> Result<PointCloud, IoError> {
     let header = parse_header(data, name)?;
-    let vi = header.element("vertex").ok_or_else(|| {
-        IoError::malformed(name, Location::File, "PLY file has no vertex element")
-    })?;
-    match header.encoding {
-        PlyEncoding::Ascii => {
-            read_cloud(&mut AsciiBody::new(data, &header, name), &header, vi, name)
-        }
-        PlyEncoding::BinaryLittleEndian => read_cloud(
-            &mut BinaryBody::<false>::new(data, &header, name),
-            &header,
-            vi,
-            name,
-        ),
-        PlyEncoding::BinaryBigEndian => read_cloud(
-            &mut BinaryBody::<true>::new(data, &header, name),
-            &header,
-            vi,
-            name,
-        ),
-    }
+    let vi = vertex_element(&header, name)?;
+    with_body!(data, &header, name, body => read_cloud(body, &header, vi, name))
 }
 
 /// Finds the scalar x, y, z properties of `elem`.
@@ -976,25 +990,16 @@ pub fn read_mesh_ply(path: &Path) -> Result<TriangleMesh, IoError> {
 /// Parses a PLY triangle mesh from bytes.
 pub(crate) fn parse_ply_mesh(data: &[u8], name: &str) -> Result<TriangleMesh, IoError> {
     let header = parse_header(data, name)?;
-    match header.encoding {
-        PlyEncoding::Ascii => read_mesh(&mut AsciiBody::new(data, &header, name), &header, name),
-        PlyEncoding::BinaryLittleEndian => read_mesh(
-            &mut BinaryBody::<false>::new(data, &header, name),
-            &header,
-            name,
-        ),
-        PlyEncoding::BinaryBigEndian => read_mesh(
-            &mut BinaryBody::<true>::new(data, &header, name),
-            &header,
-            name,
-        ),
-    }
+    let vi = vertex_element(&header, name)?;
+    with_body!(data, &header, name, body => read_mesh(body, &header, vi, name))
 }
 
-fn read_mesh<B: Body>(body: &mut B, header: &Header, name: &str) -> Result<TriangleMesh, IoError> {
-    let vi = header.element("vertex").ok_or_else(|| {
-        IoError::malformed(name, Location::File, "PLY file has no vertex element")
-    })?;
+fn read_mesh<B: Body>(
+    body: &mut B,
+    header: &Header,
+    vi: usize,
+    name: &str,
+) -> Result<TriangleMesh, IoError> {
     let xyz = xyz_properties(&header.elements[vi], name)?;
     let fi = header.element("face");
     let face_list = match fi {
@@ -1258,6 +1263,8 @@ fn write_binary_body<const BIG: bool, W: Write>(w: &mut W, cloud: &PointCloud) -
     w.write_all(&buf)
 }
 
+/// Checks that every face refers to an existing vertex whose index is at most `max_index`
+/// (the largest the output format can store).
 pub(crate) fn check_faces(mesh: &TriangleMesh, max_index: u64) -> io::Result<()> {
     let n = mesh.vertices.len() as u64;
     for (f, t) in mesh.faces.iter().enumerate() {

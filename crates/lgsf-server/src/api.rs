@@ -78,10 +78,10 @@ fn rfc3339(ms: Option<i64>) -> Value {
 
 /// The API's JSON for a job; `attempts` (ended attempts) only on `GET /jobs/{id}`.
 pub fn job_json(row: &JobRow, attempts: Option<&[AttemptRow]>) -> Value {
-    let parse = |text: &Option<String>| text.as_deref().and_then(|t| serde_json::from_str::<Value>(t).ok());
+    let parse = |text: Option<&str>| text.and_then(|t| serde_json::from_str::<Value>(t).ok());
     let mut results = serde_json::Map::new();
     if row.status() == JobStatus::Succeeded {
-        for artifact in parse(&row.results).and_then(|v| v.as_array().cloned()).unwrap_or_default() {
+        for artifact in parse(row.results.as_deref()).and_then(|v| v.as_array().cloned()).unwrap_or_default() {
             if let Some(name) = artifact.get("name").and_then(Value::as_str) {
                 let key = match name {
                     "mesh.obj" => "mesh_obj",
@@ -96,9 +96,9 @@ pub fn job_json(row: &JobRow, attempts: Option<&[AttemptRow]>) -> Value {
         "status": row.status(),
         "attempt": row.attempt,
         "max_attempts": row.max_attempts,
-        "params": parse(&Some(row.params.clone())).unwrap_or_else(|| json!({})),
+        "params": parse(Some(&row.params)).unwrap_or_else(|| json!({})),
         "input": {"name": row.input_name, "bytes": row.input_bytes, "points": row.input_points},
-        "progress": parse(&row.progress),
+        "progress": parse(row.progress.as_deref()),
         "error": row.error,
         "cancel_requested": row.cancel_requested,
         "webhook": row.webhook,
@@ -150,7 +150,7 @@ async fn create_job(
     let upload = intake::receive(multipart, state.artifacts.staging_path(), max_bytes).await?;
     if let Some(key) = &idempotency_key {
         if let Some(existing) = state.store.by_idempotency_key(key).await? {
-            return replay(&upload, &existing);
+            return replay(&existing, &upload.hash);
         }
     }
     let params = check_params(&upload)?;
@@ -192,11 +192,7 @@ async fn create_job(
         }
         Ok(Inserted::Existing(existing)) => {
             let _ = state.artifacts.remove(&id);
-            if existing.request_hash == new.request_hash {
-                Ok(job_response(StatusCode::ACCEPTED, &existing))
-            } else {
-                Err(key_reused())
-            }
+            replay(&existing, &new.request_hash)
         }
         Err(e) => {
             let _ = state.artifacts.remove(&id);
@@ -222,15 +218,16 @@ async fn admit(state: &AppState, headers: &HeaderMap) -> Result<Option<String>, 
     Ok(key)
 }
 
-fn key_reused() -> Problem {
-    Problem::unprocessable("idempotency_key_reused", "this Idempotency-Key was used with a different request body")
-}
-
-fn replay(upload: &Upload, existing: &JobRow) -> Result<Response, Problem> {
-    if existing.request_hash == upload.hash {
+/// The answer to a request whose `Idempotency-Key` already made `existing`: that job again
+/// when the request content (`request_hash`) is the same, else 422.
+fn replay(existing: &JobRow, request_hash: &str) -> Result<Response, Problem> {
+    if existing.request_hash == request_hash {
         Ok(job_response(StatusCode::ACCEPTED, existing))
     } else {
-        Err(key_reused())
+        Err(Problem::unprocessable(
+            "idempotency_key_reused",
+            "this Idempotency-Key was used with a different request body",
+        ))
     }
 }
 
@@ -281,8 +278,13 @@ async fn list_jobs(
     Ok(Json(json!({"jobs": jobs, "limit": limit, "next": next})).into_response())
 }
 
+/// The job with this id, or 404 `job_not_found`.
+async fn find_job(state: &AppState, id: &str) -> Result<JobRow, Problem> {
+    state.store.get(id).await?.ok_or_else(|| Problem::job_not_found(id))
+}
+
 async fn get_job(State(state): State<Arc<AppState>>, Path(id): Path<String>) -> Result<Response, Problem> {
-    let row = state.store.get(&id).await?.ok_or_else(|| Problem::job_not_found(&id))?;
+    let row = find_job(&state, &id).await?;
     let attempts = state.store.attempts(&id).await?;
     Ok(Json(job_json(&row, Some(&attempts))).into_response())
 }
@@ -296,7 +298,7 @@ async fn cancel_job(State(state): State<Arc<AppState>>, Path(id): Path<String>) 
             Ok(job_response(status, &row))
         }
         None => {
-            let row = state.store.get(&id).await?.ok_or_else(|| Problem::job_not_found(&id))?;
+            let row = find_job(&state, &id).await?;
             if row.status() == JobStatus::Canceled {
                 Ok(job_response(StatusCode::OK, &row))
             } else {
@@ -314,7 +316,7 @@ async fn delete_job(State(state): State<Arc<AppState>>, Path(id): Path<String>) 
         tracing::info!(job_id = %id, "job deleted");
         return Ok(StatusCode::NO_CONTENT.into_response());
     }
-    let row = state.store.get(&id).await?.ok_or_else(|| Problem::job_not_found(&id))?;
+    let row = find_job(&state, &id).await?;
     Err(Problem::conflict(
         "job_not_finished",
         format!("job `{id}` is {}; cancel it first or wait until it ends", row.status().as_str()),
@@ -322,7 +324,7 @@ async fn delete_job(State(state): State<Arc<AppState>>, Path(id): Path<String>) 
 }
 
 async fn download(State(state): State<Arc<AppState>>, Path((id, name)): Path<(String, String)>) -> Result<Response, Problem> {
-    let row = state.store.get(&id).await?.ok_or_else(|| Problem::job_not_found(&id))?;
+    let row = find_job(&state, &id).await?;
     let path = state.artifacts.result_path(&id, &name).ok_or_else(|| {
         Problem::new(StatusCode::NOT_FOUND, "result_not_found", format!("`{name}` is not a result file"))
     })?;
