@@ -249,7 +249,9 @@ impl FitConfig {
         if !(self.learning_rate > 0.0 && self.learning_rate < 1.0) {
             return fail("learning_rate must be in (0, 1)");
         }
-        if !(self.query_scale > 0.0) || !(self.theta_deg > 0.0 && self.theta_deg < 180.0) {
+        let scale_ok = self.query_scale > 0.0 && self.query_scale.is_finite();
+        let theta_ok = self.theta_deg > 0.0 && self.theta_deg < 180.0;
+        if !scale_ok || !theta_ok {
             return fail("query_scale must be positive and theta_deg in (0, 180)");
         }
         if self.mesh_resolution < 8 || self.mesh_resolution > 1024 {

@@ -275,6 +275,7 @@ impl Mlp {
             let ds = View::new(&dgrad[skip][..m * layer.outputs], m, layer.outputs);
             matmul(Dst::cols_from(gw, layer.inputs, layer.inputs - 3), ds.t(), dg, INV_SQRT2, true);
         }
+        #[allow(clippy::needless_range_loop)] // layer l and l + 1 are both indexed
         for l in 0..hidden {
             // adj holds dL/d d_l; mask it to get dL/d e_l (the pre-mask adjoint)
             let width = self.layers[l].outputs;

@@ -75,9 +75,9 @@ fn forward_and_spatial_gradient_match_the_reference() {
             let f = reference_f(arch, &params, x);
             let g = reference_g(arch, &params, x);
             assert!((ws.f()[i] as f64 - f).abs() < 1e-5, "{arch:?} f {} vs {f}", ws.f()[i]);
-            for c in 0..3 {
+            for (c, want) in g.iter().enumerate() {
                 let got = ws.g()[3 * i + c] as f64;
-                assert!((got - g[c]).abs() < 1e-4 * (1.0 + g[c].abs()), "{arch:?} g[{c}] {got} vs {}", g[c]);
+                assert!((got - want).abs() < 1e-4 * (1.0 + want.abs()), "{arch:?} g[{c}] {got} vs {want}");
             }
         }
     }

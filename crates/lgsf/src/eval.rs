@@ -92,6 +92,23 @@ fn variant_of(name: &str) -> (&str, &'static str) {
     (name, "none")
 }
 
+/// A shape name without make_bench.py's point-count suffix (`bunny20k` -> `bunny`), which is
+/// how the benchmark's meshes and denoising files are named.
+fn mesh_name(shape: &str) -> &str {
+    let Some(rest) = shape.strip_suffix('k') else { return shape };
+    let stem = rest.trim_end_matches(|c: char| c.is_ascii_digit());
+    if stem.len() < rest.len() && !stem.is_empty() {
+        stem
+    } else {
+        shape
+    }
+}
+
+/// True when `--shapes` is empty or names this shape (with or without the point-count suffix).
+fn selected(shapes: &[String], shape: &str) -> bool {
+    shapes.is_empty() || shapes.iter().any(|s| s == shape || mesh_name(s) == mesh_name(shape))
+}
+
 /// Variants in report order.
 const VARIANTS: [&str; 6] = ["none", "low", "med", "high", "stripe", "gradient"];
 
@@ -132,7 +149,7 @@ fn evaluate_normals(args: &EvalArgs, config: &FitConfig, name: &str) -> anyhow::
         denoise_p2m: None,
     };
     if let (Some(mesh_dir), Some(mesh)) = (&args.meshes, &out.mesh) {
-        let truth = read_mesh_ply(&mesh_dir.join(format!("{shape}.ply")))?;
+        let truth = read_mesh_ply(&mesh_dir.join(format!("{}.ply", mesh_name(shape))))?;
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
         let (a, an) = sample_surface(mesh, 100_000, &mut rng);
         let (b, bn) = sample_surface(&truth, 100_000, &mut rng);
@@ -191,7 +208,7 @@ fn denoise_jobs(dir: &Path, shapes: &[String]) -> anyhow::Result<Vec<Job>> {
         }
         let mut parts = stem.rsplitn(3, '_');
         let (Some(_level), Some(res), Some(shape)) = (parts.next(), parts.next(), parts.next()) else { continue };
-        if !shapes.is_empty() && !shapes.iter().any(|s| s == shape) {
+        if !selected(shapes, shape) {
             continue;
         }
         jobs.push(Job::Denoise {
@@ -226,7 +243,7 @@ pub fn run(mut args: EvalArgs) -> anyhow::Result<()> {
 
     let mut jobs: Vec<Job> = read_shape_list(&args.list)?
         .into_iter()
-        .filter(|name| args.shapes.is_empty() || args.shapes.iter().any(|s| s == variant_of(name).0))
+        .filter(|name| selected(&args.shapes, variant_of(name).0))
         .map(|name| Job::Normals { name })
         .collect();
     if let Some(dir) = &args.denoise_data {
@@ -284,6 +301,24 @@ pub fn run(mut args: EvalArgs) -> anyhow::Result<()> {
     }
     results.extend(sink.into_inner().expect("lock").1);
     write_reports(&args.output, &config, &results)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_of_the_benchmark_layout() {
+        assert_eq!(variant_of("bunny20k_noise_white_5.00e-02"), ("bunny20k", "med"));
+        assert_eq!(variant_of("bunny20k_ddist_minmax_layers"), ("bunny20k", "stripe"));
+        assert_eq!(variant_of("bunny20k_ddist_minmax"), ("bunny20k", "gradient"));
+        assert_eq!(variant_of("bunny20k"), ("bunny20k", "none"));
+        assert_eq!(mesh_name("bunny20k"), "bunny");
+        assert_eq!(mesh_name("bunny"), "bunny");
+        assert_eq!(mesh_name("20k"), "20k");
+        assert!(selected(&["bunny20k".into()], "bunny"));
+        assert!(!selected(&["bunny".into()], "buddha"));
+    }
 }
 
 #[derive(Debug, Default, Clone, Serialize)]
@@ -395,11 +430,15 @@ fn write_reports(dir: &Path, config: &FitConfig, results: &[ShapeResult]) -> any
     let json = serde_json::json!({
         "config": config,
         "per_variant": per_variant,
-        "all": present.is_empty().then_some(serde_json::Value::Null).unwrap_or_else(|| serde_json::json!({
-            "rmse_unoriented": avg(|m| m.rmse_unoriented),
-            "rmse_oriented": avg(|m| m.rmse_oriented),
-            "seconds": avg(|m| m.seconds),
-        })),
+        "all": if present.is_empty() {
+            serde_json::Value::Null
+        } else {
+            serde_json::json!({
+                "rmse_unoriented": avg(|m| m.rmse_unoriented),
+                "rmse_oriented": avg(|m| m.rmse_oriented),
+                "seconds": avg(|m| m.seconds),
+            })
+        },
         "shapes": results,
     });
     std::fs::write(dir.join("report.json"), serde_json::to_string_pretty(&json)?)?;
