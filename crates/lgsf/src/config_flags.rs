@@ -75,6 +75,11 @@ impl clap::Args for ConfigFlags {
         for (field, _) in fields() {
             let shown = match &defaults[&field] {
                 Value::Array(items) => items.iter().filter_map(Value::as_str).collect::<Vec<_>>().join(","),
+                // f32 fields arrive widened to f64: show the short form (0.9, not 0.8999999761581421)
+                Value::Number(n) if n.is_f64() => {
+                    let v = n.as_f64().unwrap_or_default();
+                    if (v as f32) as f64 == v { (v as f32).to_string() } else { v.to_string() }
+                }
                 other => other.to_string(),
             };
             cmd = cmd.arg(
