@@ -176,9 +176,15 @@ fn add_terms(a: LossTerms, b: LossTerms, w: f64) -> LossTerms {
 /// The field samples at `targets` and their Eq.-12 normals (inward) from `field`.
 fn infer(field: &FittedField, targets: &[[f32; 3]], config: &FitConfig) -> (FieldSample, Vec<[f32; 3]>) {
     let mut ws = Workspace::new(field.net.architecture(), EVAL_CHUNK);
-    let own = sample_field(&field.net, &mut ws, targets);
     let support_points: Vec<[f32; 3]> = field.points.iter().chain(&field.queries).copied().collect();
     let support = sample_field(&field.net, &mut ws, &support_points);
+    // the targets are usually the fitted points themselves, the first part of the support
+    let own = if targets == field.points.as_slice() {
+        let n = targets.len();
+        FieldSample { f: support.f[..n].to_vec(), nbar: support.nbar[..n].to_vec() }
+    } else {
+        sample_field(&field.net, &mut ws, targets)
+    };
     let index = PointIndex::new(&support_points);
     let params = Aggregation { kappa: config.kappa, theta: config.theta_deg.to_radians() };
     let normals = aggregate_normals(targets, &own, &support_points, &index, &support, params);
