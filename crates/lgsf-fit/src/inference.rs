@@ -1,6 +1,6 @@
 //! Normal inference (Sec. 3.4, Eq. 12) and denoising (Sec. 4.3) from a fitted field.
 
-use crate::losses::{normalize, V3};
+use crate::losses::{normalize, project, V3};
 use crate::network::{Mlp, Workspace};
 use lgsf_geom::PointIndex;
 use rayon::prelude::*;
@@ -26,10 +26,7 @@ pub(crate) fn sample_field(net: &Mlp, ws: &mut Workspace, points: &[[f32; 3]]) -
         .par_iter()
         .zip(&f)
         .zip(&g)
-        .map(|((p, &fv), gv)| {
-            let n = normalize(gv.map(f64::from));
-            std::array::from_fn(|c| (f64::from(p[c]) - f64::from(fv) * n[c]) as f32)
-        })
+        .map(|((p, &fv), gv)| project(p.map(f64::from), f64::from(fv), gv.map(f64::from)).map(|v| v as f32))
         .collect();
     let mut f_proj = vec![0.0f32; points.len()];
     let mut g_proj = vec![[0.0f32; 3]; points.len()];

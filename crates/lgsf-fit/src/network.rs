@@ -183,14 +183,7 @@ impl Mlp {
             let dst = &mut lower[l - 1][..m * inner];
             let d_l = View::new(&upper[0][..m * layer.outputs], m, layer.outputs);
             matmul(Dst::new(dst, inner), d_l, self.weights(l).cols(0, inner), scale, false);
-            let act = &acts[l - 1];
-            for_rows(dst, inner, |i, row| {
-                for (d, &a) in row.iter_mut().zip(&act[i * inner..(i + 1) * inner]) {
-                    if a <= 0.0 {
-                        *d = 0.0;
-                    }
-                }
-            });
+            mask_inactive(dst, &acts[l - 1], inner);
         }
         let g = &mut ws.g[..m * 3];
         let d0 = View::new(&ws.dgrad[0][..m * self.layers[0].outputs], m, self.layers[0].outputs);
@@ -245,14 +238,7 @@ impl Mlp {
             let inner = self.inner_inputs(l);
             let scale = if l == self.arch.skip { INV_SQRT2 } else { 1.0 };
             matmul(Dst::new(&mut next[..m * inner], inner), d_l, self.weights(l).cols(0, inner), scale, false);
-            let act = &acts[l - 1];
-            for_rows(&mut next[..m * inner], inner, |i, row| {
-                for (d, &a) in row.iter_mut().zip(&act[i * inner..(i + 1) * inner]) {
-                    if a <= 0.0 {
-                        *d = 0.0;
-                    }
-                }
-            });
+            mask_inactive(&mut next[..m * inner], &acts[l - 1], inner);
             std::mem::swap(delta, next);
         }
     }
@@ -279,14 +265,7 @@ impl Mlp {
         for l in 0..hidden {
             // adj holds dL/d d_l; mask it to get dL/d e_l (the pre-mask adjoint)
             let width = self.layers[l].outputs;
-            let act = &acts[l];
-            for_rows(&mut adj[..m * width], width, |i, row| {
-                for (d, &a) in row.iter_mut().zip(&act[i * width..(i + 1) * width]) {
-                    if a <= 0.0 {
-                        *d = 0.0;
-                    }
-                }
-            });
+            mask_inactive(&mut adj[..m * width], &acts[l], width);
             let up = l + 1;
             let layer = self.layers[up];
             let inner = self.inner_inputs(up);
@@ -324,6 +303,17 @@ impl Mlp {
             }
         }
     }
+}
+
+/// Zeroes the entries of `buf` (rows x `width`) whose ReLU was inactive (`act <= 0`).
+fn mask_inactive(buf: &mut [f32], act: &[f32], width: usize) {
+    for_rows(buf, width, |i, row| {
+        for (d, &a) in row.iter_mut().zip(&act[i * width..(i + 1) * width]) {
+            if a <= 0.0 {
+                *d = 0.0;
+            }
+        }
+    });
 }
 
 /// Writes the skip layer's input `[a, x] / sqrt 2` (a has `inner` columns).

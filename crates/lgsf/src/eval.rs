@@ -56,7 +56,7 @@ pub struct EvalArgs {
 }
 
 /// One evaluated cloud.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 struct ShapeResult {
     name: String,
     shape: String,
@@ -142,11 +142,7 @@ fn evaluate_normals(args: &EvalArgs, config: &FitConfig, name: &str) -> anyhow::
         flipped: Some(errors.flipped),
         pgp10_unoriented: pgp10(&errors.pgp_unoriented),
         pgp10_oriented: pgp10(&errors.pgp_oriented),
-        chamfer_l1: None,
-        normal_consistency: None,
-        f_score: None,
-        denoise_chamfer: None,
-        denoise_p2m: None,
+        ..ShapeResult::default()
     };
     if let (Some(mesh_dir), Some(mesh)) = (&args.meshes, &out.mesh) {
         let truth = read_mesh_ply(&mesh_dir.join(format!("{}.ply", mesh_name(shape))))?;
@@ -180,16 +176,9 @@ fn evaluate_denoise(config: &FitConfig, dir: &Path, name: &str, clean: &Path, me
         variant: name.split_once('_').map_or("", |(_, v)| v).to_owned(),
         points: cloud.len(),
         seconds,
-        rmse_unoriented: None,
-        rmse_oriented: None,
-        flipped: None,
-        pgp10_unoriented: None,
-        pgp10_oriented: None,
-        chamfer_l1: None,
-        normal_consistency: None,
-        f_score: None,
         denoise_chamfer: Some(e.chamfer),
         denoise_p2m: Some(e.point_to_mesh),
+        ..ShapeResult::default()
     })
 }
 
@@ -379,22 +368,22 @@ fn write_reports(dir: &Path, config: &FitConfig, results: &[ShapeResult]) -> any
         md.push_str(" all |\n|---|");
         md.push_str(&"---|".repeat(cols.len() + 1));
         md.push('\n');
-        type Row = (&'static str, fn(&Mean) -> f64, &'static str);
+        // (label, value, decimals)
+        type Row = (&'static str, fn(&Mean) -> f64, usize);
         let rows: [Row; 6] = [
-            ("unoriented RMSE (deg)", |m| m.rmse_unoriented, "{:.2}"),
-            ("oriented RMSE (deg)", |m| m.rmse_oriented, "{:.2}"),
-            ("unoriented PGP(10) %", |m| m.pgp10_unoriented, "{:.1}"),
-            ("oriented PGP(10) %", |m| m.pgp10_oriented, "{:.1}"),
-            ("flipped shapes", |m| m.flipped_shapes as f64, "{:.0}"),
-            ("seconds per cloud", |m| m.seconds, "{:.1}"),
+            ("unoriented RMSE (deg)", |m| m.rmse_unoriented, 2),
+            ("oriented RMSE (deg)", |m| m.rmse_oriented, 2),
+            ("unoriented PGP(10) %", |m| m.pgp10_unoriented, 1),
+            ("oriented PGP(10) %", |m| m.pgp10_oriented, 1),
+            ("flipped shapes", |m| m.flipped_shapes as f64, 0),
+            ("seconds per cloud", |m| m.seconds, 1),
         ];
-        for (label, get, fmt) in rows {
+        for (label, get, decimals) in rows {
             md.push_str(&format!("| {label} |"));
-            let show = |v: f64| if fmt == "{:.2}" { format!("{v:.2}") } else if fmt == "{:.1}" { format!("{v:.1}") } else { format!("{v:.0}") };
             for c in &cols {
-                md.push_str(&format!(" {} |", show(get(&per_variant[*c]))));
+                md.push_str(&format!(" {:.decimals$} |", get(&per_variant[*c])));
             }
-            md.push_str(&format!(" {} |\n", show(avg(get))));
+            md.push_str(&format!(" {:.decimals$} |\n", avg(get)));
         }
         md.push_str(&format!("\n{} clouds.\n", normals.len()));
     }
