@@ -117,12 +117,33 @@ pub(crate) fn matmul(dst: Dst<'_>, lhs: View<'_>, rhs: View<'_>, scale: f32, acc
 /// Rows per parallel task for elementwise work.
 const ROW_BLOCK: usize = 256;
 
+/// Runs `work` compiled for AVX2 + FMA when the CPU has them (the closure is inlined into a
+/// function with those features enabled, so its loops vectorize 8 wide), else as is. Rust
+/// never contracts `a * b + c` into an FMA on its own, so both paths give identical results.
+#[inline(always)]
+pub(crate) fn vectorized<R>(work: impl FnOnce() -> R) -> R {
+    #[cfg(target_arch = "x86_64")]
+    {
+        #[target_feature(enable = "avx2,fma")]
+        unsafe fn avx2<R>(work: impl FnOnce() -> R) -> R {
+            work()
+        }
+        if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+            // SAFETY: the running CPU supports every feature `avx2` was compiled for.
+            return unsafe { avx2(work) };
+        }
+    }
+    work()
+}
+
 /// Calls `op(row_index, row)` for every row of a row-major buffer, in parallel.
 pub(crate) fn for_rows(buf: &mut [f32], cols: usize, op: impl Fn(usize, &mut [f32]) + Sync) {
     buf.par_chunks_mut(ROW_BLOCK * cols).enumerate().for_each(|(block, chunk)| {
-        for (r, row) in chunk.chunks_mut(cols).enumerate() {
-            op(block * ROW_BLOCK + r, row);
-        }
+        vectorized(|| {
+            for (r, row) in chunk.chunks_mut(cols).enumerate() {
+                op(block * ROW_BLOCK + r, row);
+            }
+        })
     });
 }
 
@@ -133,11 +154,13 @@ pub(crate) fn column_sums(m: &[f32], rows: usize, cols: usize, out: &mut [f32], 
         .par_chunks(ROW_BLOCK * cols)
         .map(|chunk| {
             let mut acc = vec![0.0f64; cols];
-            for row in chunk.chunks(cols) {
-                for (a, &v) in acc.iter_mut().zip(row) {
-                    *a += v as f64;
+            vectorized(|| {
+                for row in chunk.chunks(cols) {
+                    for (a, &v) in acc.iter_mut().zip(row) {
+                        *a += v as f64;
+                    }
                 }
-            }
+            });
             acc
         })
         .collect();

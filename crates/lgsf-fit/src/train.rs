@@ -2,6 +2,7 @@
 //! with linear warm-up and half-cosine decay. A [`Trainer`] owns every buffer a step
 //! needs, so steps allocate nothing.
 
+use crate::linalg::vectorized;
 use crate::losses::{project, step_loss, LossWeights, QueryGrad, QueryRow, V3};
 use crate::network::{Architecture, Mlp, Workspace};
 use crate::{FitConfig, LossTerms};
@@ -52,11 +53,13 @@ impl Adam {
             .zip(self.v.par_chunks_mut(4096))
             .zip(grad.par_chunks(4096))
             .for_each(|(((p, m), v), g)| {
-                for i in 0..p.len() {
-                    m[i] = b1 * m[i] + (1.0 - b1) * g[i];
-                    v[i] = b2 * v[i] + (1.0 - b2) * g[i] * g[i];
-                    p[i] -= step * m[i] / (v[i].sqrt() + eps);
-                }
+                vectorized(|| {
+                    for i in 0..p.len() {
+                        m[i] = b1 * m[i] + (1.0 - b1) * g[i];
+                        v[i] = b2 * v[i] + (1.0 - b2) * g[i] * g[i];
+                        p[i] -= step * m[i] / (v[i].sqrt() + eps);
+                    }
+                })
             });
     }
 }
