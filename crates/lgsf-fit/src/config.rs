@@ -168,13 +168,16 @@ impl FitConfig {
             queries_per_step: 250,
             points_per_step: 125,
             learning_rate: 2e-3,
+            // Twice NeuralGF's query spread: on the 20K-point benchmark it made clean detailed
+            // shapes sharper at no cost on high noise (BENCHMARKS.md, "query spread").
+            query_scale: 0.3,
             ..ours.clone()
         };
         match preset {
             Preset::Paper => paper,
             // Measured on the 20K-point benchmark (BENCHMARKS.md): at a fixed CPU budget, many
             // small-batch steps of a 4x256 network beat fewer large-batch steps.
-            Preset::Default => Self { max_iter: 10_000, warm_up: 1_000, ..small_batch.clone() },
+            Preset::Default => Self { max_iter: 15_000, warm_up: 1_500, ..small_batch.clone() },
             Preset::Fast => Self { max_iter: 5_000, warm_up: 500, ..small_batch },
             Preset::Tiny => Self {
                 hidden_layers: 4,

@@ -217,6 +217,27 @@ mod tests {
     }
 
     #[test]
+    fn vectorized_loops_match_plain_scalar_loops_bit_for_bit() {
+        let (rows, cols) = (1000, 37);
+        let m = data(rows * cols, 3);
+        let bias = data(cols, 4);
+        let mut fused = m.clone();
+        for_rows(&mut fused, cols, |_, row| {
+            for (v, b) in row.iter_mut().zip(&bias) {
+                *v = (*v * 1.5 + b).max(0.0);
+            }
+        });
+        let plain: Vec<f32> = m.iter().enumerate().map(|(i, v)| (v * 1.5 + bias[i % cols]).max(0.0)).collect();
+        assert_eq!(fused, plain);
+        let mut sums = vec![0.0; cols];
+        column_sums(&m, rows, cols, &mut sums, false);
+        for (j, &got) in sums.iter().enumerate() {
+            let blocks = m.chunks(ROW_BLOCK * cols).map(|b| b.chunks(cols).map(|r| r[j] as f64).sum::<f64>());
+            assert_eq!(got, blocks.sum::<f64>() as f32);
+        }
+    }
+
+    #[test]
     fn column_sums_are_exact_on_small_integers() {
         let m: Vec<f32> = (0..1000 * 3).map(|i| (i % 7) as f32).collect();
         let mut out = vec![1.0; 3];
