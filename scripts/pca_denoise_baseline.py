@@ -26,16 +26,25 @@ def nearest_sq(a, b):
     return np.array([tree.search_knn_vector_3d(p, 1)[2][0] for p in a])
 
 
-def errors(points, clean, mesh):
-    centroid = clean.mean(axis=0)
-    radius = np.linalg.norm(clean - centroid, axis=1).max() or 1.0
-    points, clean = (points - centroid) / radius, (clean - centroid) / radius
-    verts = (np.asarray(mesh.vertices) - centroid) / radius
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(verts.astype(np.float32), np.asarray(mesh.triangles).astype(np.uint32))
-    p2m = scene.compute_distance(o3d.core.Tensor(points.astype(np.float32))).numpy().astype(np.float64)
-    cd = nearest_sq(points, clean).mean() + nearest_sq(clean, points).mean()
-    return float(cd * 1e4), float((p2m ** 2).mean() * 1e4)
+class Scorer:
+    """CD and P2M (x 1e4) against one clean cloud and its mesh, in the clean cloud's unit sphere."""
+
+    def __init__(self, clean, mesh):
+        self.centroid = clean.mean(axis=0)
+        self.radius = np.linalg.norm(clean - self.centroid, axis=1).max() or 1.0
+        self.clean = self.to_sphere(clean)
+        verts = self.to_sphere(np.asarray(mesh.vertices))
+        self.scene = o3d.t.geometry.RaycastingScene()
+        self.scene.add_triangles(verts.astype(np.float32), np.asarray(mesh.triangles).astype(np.uint32))
+
+    def to_sphere(self, points):
+        return (points - self.centroid) / self.radius
+
+    def errors(self, points):
+        points = self.to_sphere(points)
+        p2m = self.scene.compute_distance(o3d.core.Tensor(points.astype(np.float32))).numpy().astype(np.float64)
+        cd = nearest_sq(points, self.clean).mean() + nearest_sq(self.clean, points).mean()
+        return float(cd * 1e4), float((p2m ** 2).mean() * 1e4)
 
 
 def pca_project(points, knn):
@@ -66,8 +75,9 @@ def main():
         noisy = np.loadtxt(path)
         clean = np.loadtxt(os.path.join(args.data, f"{shape}_{res}.clean.xyz"))
         mesh = o3d.io.read_triangle_mesh(os.path.join(args.data, f"{shape}.mesh.ply"))
-        cd_in, p2m_in = errors(noisy, clean, mesh)
-        cd_pca, p2m_pca = errors(pca_project(noisy, args.knn), clean, mesh)
+        scorer = Scorer(clean, mesh)
+        cd_in, p2m_in = scorer.errors(noisy)
+        cd_pca, p2m_pca = scorer.errors(pca_project(noisy, args.knn))
         print(json.dumps({"name": name, "input_cd": cd_in, "input_p2m": p2m_in, "pca_cd": cd_pca, "pca_p2m": p2m_pca}), flush=True)
 
 

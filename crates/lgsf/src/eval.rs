@@ -292,24 +292,6 @@ pub fn run(mut args: EvalArgs) -> anyhow::Result<()> {
     write_reports(&args.output, &config, &results)
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn names_of_the_benchmark_layout() {
-        assert_eq!(variant_of("bunny20k_noise_white_5.00e-02"), ("bunny20k", "med"));
-        assert_eq!(variant_of("bunny20k_ddist_minmax_layers"), ("bunny20k", "stripe"));
-        assert_eq!(variant_of("bunny20k_ddist_minmax"), ("bunny20k", "gradient"));
-        assert_eq!(variant_of("bunny20k"), ("bunny20k", "none"));
-        assert_eq!(mesh_name("bunny20k"), "bunny");
-        assert_eq!(mesh_name("bunny"), "bunny");
-        assert_eq!(mesh_name("20k"), "20k");
-        assert!(selected(&["bunny20k".into()], "bunny"));
-        assert!(!selected(&["bunny".into()], "buddha"));
-    }
-}
-
 #[derive(Debug, Default, Clone, Serialize)]
 struct Mean {
     clouds: usize,
@@ -433,4 +415,22 @@ fn write_reports(dir: &Path, config: &FitConfig, results: &[ShapeResult]) -> any
     std::fs::write(dir.join("report.json"), serde_json::to_string_pretty(&json)?)?;
     print!("{md}");
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_of_the_benchmark_layout() {
+        assert_eq!(variant_of("bunny20k_noise_white_5.00e-02"), ("bunny20k", "med"));
+        assert_eq!(variant_of("bunny20k_ddist_minmax_layers"), ("bunny20k", "stripe"));
+        assert_eq!(variant_of("bunny20k_ddist_minmax"), ("bunny20k", "gradient"));
+        assert_eq!(variant_of("bunny20k"), ("bunny20k", "none"));
+        assert_eq!(mesh_name("bunny20k"), "bunny");
+        assert_eq!(mesh_name("bunny"), "bunny");
+        assert_eq!(mesh_name("20k"), "20k");
+        assert!(selected(&["bunny20k".into()], "bunny"));
+        assert!(!selected(&["bunny".into()], "buddha"));
+    }
 }
