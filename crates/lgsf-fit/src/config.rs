@@ -162,9 +162,11 @@ impl FitConfig {
     pub fn preset(preset: Preset) -> Self {
         let paper = Self::paper();
         let ours = Self { init_radius: 0.9, ..paper.clone() };
+        // Eight layers of width 128 (the paper's depth and skip, half its width): at equal CPU
+        // time they beat 4x256 on clean and variable-density clouds (BENCHMARKS.md, "Depth
+        // against width").
         let small_batch = Self {
-            hidden_layers: 4,
-            skip_layer: 2,
+            hidden_width: 128,
             queries_per_step: 250,
             points_per_step: 125,
             learning_rate: 2e-3,
@@ -176,9 +178,9 @@ impl FitConfig {
         match preset {
             Preset::Paper => paper,
             // Measured on the 20K-point benchmark (BENCHMARKS.md): at a fixed CPU budget, many
-            // small-batch steps of a 4x256 network beat fewer large-batch steps.
-            Preset::Default => Self { max_iter: 15_000, warm_up: 1_500, ..small_batch.clone() },
-            Preset::Fast => Self { max_iter: 5_000, warm_up: 500, ..small_batch },
+            // small-batch steps beat fewer large-batch steps. About 180 s and 60 s of one core.
+            Preset::Default => Self { max_iter: 26_000, warm_up: 2_600, ..small_batch.clone() },
+            Preset::Fast => Self { max_iter: 8_500, warm_up: 850, ..small_batch },
             Preset::Tiny => Self {
                 hidden_layers: 4,
                 hidden_width: 64,

@@ -149,12 +149,27 @@ fn evaluate_normals(args: &EvalArgs, config: &FitConfig, name: &str) -> anyhow::
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
         let (a, an) = sample_surface(mesh, 100_000, &mut rng);
         let (b, bn) = sample_surface(&truth, 100_000, &mut rng);
-        let s = surface_errors(&a, &an, &b, &bn, args.f_score_tau);
+        let s = surface_errors(&a, &an, &b, &bn, args.f_score_tau * bounding_box_diagonal(&truth.vertices));
         result.chamfer_l1 = Some(s.chamfer_l1);
         result.normal_consistency = Some(s.normal_consistency);
         result.f_score = Some(s.f_score);
     }
     Ok(result)
+}
+
+/// Length of the diagonal of the axis-aligned bounding box of `points` (0 when empty).
+fn bounding_box_diagonal(points: &[[f64; 3]]) -> f64 {
+    if points.is_empty() {
+        return 0.0;
+    }
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for p in points {
+        for c in 0..3 {
+            lo[c] = lo[c].min(p[c]);
+            hi[c] = hi[c].max(p[c]);
+        }
+    }
+    (0..3).map(|c| (hi[c] - lo[c]).powi(2)).sum::<f64>().sqrt()
 }
 
 fn evaluate_denoise(config: &FitConfig, dir: &Path, name: &str, clean: &Path, mesh: &Path) -> anyhow::Result<ShapeResult> {
@@ -432,5 +447,12 @@ mod tests {
         assert_eq!(mesh_name("20k"), "20k");
         assert!(selected(&["bunny20k".into()], "bunny"));
         assert!(!selected(&["bunny".into()], "buddha"));
+    }
+
+    #[test]
+    fn bounding_box_diagonal_of_a_box_and_of_nothing() {
+        let corners = [[1.0, -2.0, 0.5], [4.0, 2.0, 0.5], [2.0, 0.0, 12.5]];
+        assert!((bounding_box_diagonal(&corners) - 13.0).abs() < 1e-12);
+        assert_eq!(bounding_box_diagonal(&[]), 0.0);
     }
 }
