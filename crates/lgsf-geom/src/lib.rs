@@ -22,5 +22,5 @@ pub use mesh::{point_to_mesh_distances, sample_surface, signed_volume, topology,
 pub use metrics::{
     denoise_errors, normal_errors, surface_errors, DenoiseErrors, NormalErrors, SurfaceErrors,
 };
-pub use normalize::Normalization;
+pub use normalize::{bounding_box, Normalization};
 pub use sampling::{build_query_set, QuerySampling, QuerySet};

@@ -3,6 +3,7 @@
 
 use std::collections::HashMap;
 
+use crate::normalize::bounding_box;
 use lgsf_io::TriangleMesh;
 use rand::Rng;
 use rayon::prelude::*;
@@ -194,13 +195,8 @@ impl Bvh {
     fn split(triangles: &mut [[[f64; 3]; 3]], nodes: &mut Vec<Node>, ni: usize) {
         let (start, count) = (nodes[ni].start, nodes[ni].count);
         let tris = &mut triangles[start..start + count];
-        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-        for v in tris.iter().flatten() {
-            for a in 0..3 {
-                lo[a] = lo[a].min(v[a]);
-                hi[a] = hi[a].max(v[a]);
-            }
-        }
+        let (lo, hi) =
+            bounding_box(tris.iter().flatten()).expect("BVH nodes hold at least one triangle");
         (nodes[ni].lo, nodes[ni].hi) = (lo, hi);
         if count <= LEAF_SIZE {
             return;

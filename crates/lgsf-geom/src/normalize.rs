@@ -1,5 +1,19 @@
 //! Bounding-box normalization into the unit cube used for fitting (method.md section 0).
 
+/// The axis-aligned bounding box `(lo, hi)` of `points`; `None` when there are none.
+pub fn bounding_box<'a>(
+    points: impl IntoIterator<Item = &'a [f64; 3]>,
+) -> Option<([f64; 3], [f64; 3])> {
+    let mut points = points.into_iter();
+    let first = *points.next()?;
+    Some(points.fold((first, first), |(lo, hi), p| {
+        (
+            std::array::from_fn(|a| lo[a].min(p[a])),
+            std::array::from_fn(|a| hi[a].max(p[a])),
+        )
+    }))
+}
+
 /// Maps a cloud into `[-0.5, 0.5]^3`: subtract the bounding-box centre, divide by the largest
 /// bounding-box extent.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -13,19 +27,12 @@ pub struct Normalization {
 impl Normalization {
     /// The normalization of `points`; the normalized cloud fits in `[-0.5, 0.5]^3`.
     pub fn from_points(points: &[[f64; 3]]) -> Self {
-        let Some(first) = points.first() else {
+        let Some((lo, hi)) = bounding_box(points) else {
             return Self {
                 center: [0.0; 3],
                 scale: 1.0,
             };
         };
-        let (mut lo, mut hi) = (*first, *first);
-        for p in points {
-            for a in 0..3 {
-                lo[a] = lo[a].min(p[a]);
-                hi[a] = hi[a].max(p[a]);
-            }
-        }
         let center = std::array::from_fn(|a| 0.5 * (lo[a] + hi[a]));
         let extent = (0..3).map(|a| hi[a] - lo[a]).fold(0.0, f64::max);
         let scale = if extent > 0.0 && extent.is_finite() {
@@ -106,5 +113,15 @@ mod tests {
         // the longest axis (x) spans the whole unit interval
         assert!((hi[0] - lo[0] - 1.0).abs() < 1e-6);
         assert!(hi[1] - lo[1] < 0.2);
+    }
+
+    #[test]
+    fn bounding_box_of_points_and_of_nothing() {
+        let points = [[1.0, -2.0, 0.5], [4.0, 2.0, 0.5], [2.0, 0.0, 12.5]];
+        assert_eq!(
+            bounding_box(&points),
+            Some(([1.0, -2.0, 0.5], [4.0, 2.0, 12.5]))
+        );
+        assert_eq!(bounding_box(&[]), None);
     }
 }

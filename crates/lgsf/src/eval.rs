@@ -9,7 +9,7 @@
 use crate::config_flags::ConfigFlags;
 use anyhow::Context as _;
 use lgsf_fit::{fit, CancelToken, FitConfig, Progress, Task};
-use lgsf_geom::{denoise_errors, normal_errors, sample_surface, surface_errors};
+use lgsf_geom::{bounding_box, denoise_errors, normal_errors, sample_surface, surface_errors};
 use lgsf_io::{read_mesh_ply, read_pcpnet_normals, read_pcpnet_points, read_shape_list, PointCloud};
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
@@ -159,17 +159,7 @@ fn evaluate_normals(args: &EvalArgs, config: &FitConfig, name: &str) -> anyhow::
 
 /// Length of the diagonal of the axis-aligned bounding box of `points` (0 when empty).
 fn bounding_box_diagonal(points: &[[f64; 3]]) -> f64 {
-    if points.is_empty() {
-        return 0.0;
-    }
-    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-    for p in points {
-        for c in 0..3 {
-            lo[c] = lo[c].min(p[c]);
-            hi[c] = hi[c].max(p[c]);
-        }
-    }
-    (0..3).map(|c| (hi[c] - lo[c]).powi(2)).sum::<f64>().sqrt()
+    bounding_box(points).map_or(0.0, |(lo, hi)| (0..3).map(|c| (hi[c] - lo[c]).powi(2)).sum::<f64>().sqrt())
 }
 
 fn evaluate_denoise(config: &FitConfig, dir: &Path, name: &str, clean: &Path, mesh: &Path) -> anyhow::Result<ShapeResult> {
