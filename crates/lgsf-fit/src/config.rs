@@ -98,6 +98,22 @@ pub struct FitConfig {
     pub kappa: usize,
     /// theta in degrees for the angular weight of Eq. 12 (paper: 15, i.e. pi/12).
     pub theta_deg: f64,
+    /// Fit noisy clouds with the `noisy_*` values below: when the input's noise ratio
+    /// (`lgsf_geom::noise_ratio`, recorded in the summary) is at least `noisy_threshold`.
+    /// A deep field that keeps training follows the noise; fewer steps, a wider L_v filter
+    /// and a wider Eq. 12 aggregation are more accurate there (BENCHMARKS.md, "Noisy clouds").
+    pub noise_adaptive: bool,
+    /// Noise ratio from which a cloud counts as noisy (0.6%-of-diagonal noise measures 0.60-0.71
+    /// on the 20K-point benchmark, 0.12% at most 0.39, clean shapes at most 0.27).
+    pub noisy_threshold: f64,
+    /// Training steps for a noisy cloud; `warm_up` is scaled by `noisy_max_iter / max_iter`.
+    pub noisy_max_iter: usize,
+    /// K of the multi-scale L_v for a noisy cloud.
+    pub noisy_knn_k: usize,
+    /// kappa of Eq. 12 for a noisy cloud.
+    pub noisy_kappa: usize,
+    /// theta of Eq. 12, in degrees, for a noisy cloud.
+    pub noisy_theta_deg: f64,
     /// Refits on the denoised cloud after the first projection.
     pub denoise_rounds: usize,
     /// Marching-cubes cells along the longest side of the padded bounding box.
@@ -148,6 +164,12 @@ impl FitConfig {
             warm_up: 10_000,
             kappa: 8,
             theta_deg: 15.0,
+            noise_adaptive: false,
+            noisy_threshold: 0.5,
+            noisy_max_iter: 20_000,
+            noisy_knn_k: 8,
+            noisy_kappa: 8,
+            noisy_theta_deg: 15.0,
             denoise_rounds: 0,
             mesh_resolution: 256,
             mesh_padding: 0.05,
@@ -173,13 +195,22 @@ impl FitConfig {
             // Twice NeuralGF's query spread: on the 20K-point benchmark it made clean detailed
             // shapes sharper at no cost on high noise (BENCHMARKS.md, "query spread").
             query_scale: 0.3,
+            // Noisy clouds (medium and high noise) get the `fast` schedule, a 4x wider L_v
+            // filter and a wider aggregation: more accurate there than the full budget, at a
+            // third of its cost (BENCHMARKS.md, "Noisy clouds").
+            noise_adaptive: true,
+            noisy_max_iter: 8_500,
+            noisy_knn_k: 32,
+            noisy_kappa: 64,
+            noisy_theta_deg: 45.0,
             ..ours.clone()
         };
         match preset {
             Preset::Paper => paper,
             // Measured on the 20K-point benchmark (BENCHMARKS.md): at a fixed CPU budget, many
-            // small-batch steps beat fewer large-batch steps. About 180 s and 60 s of one core.
-            Preset::Default => Self { max_iter: 26_000, warm_up: 2_600, ..small_batch.clone() },
+            // small-batch steps beat fewer large-batch steps. About 240 s of one core for a clean
+            // cloud and 60 s for a noisy one (`fast`: 60 s for every cloud).
+            Preset::Default => Self { max_iter: 35_000, warm_up: 3_500, ..small_batch.clone() },
             Preset::Fast => Self { max_iter: 8_500, warm_up: 850, ..small_batch },
             Preset::Tiny => Self {
                 hidden_layers: 4,
@@ -255,7 +286,8 @@ impl FitConfig {
             return fail("learning_rate must be in (0, 1)");
         }
         let scale_ok = self.query_scale > 0.0 && self.query_scale.is_finite();
-        let theta_ok = self.theta_deg > 0.0 && self.theta_deg < 180.0;
+        let angle_ok = |deg: f64| deg > 0.0 && deg < 180.0;
+        let theta_ok = angle_ok(self.theta_deg);
         if !scale_ok || !theta_ok {
             return fail("query_scale must be positive and theta_deg in (0, 180)");
         }
@@ -265,10 +297,39 @@ impl FitConfig {
         if self.max_fit_points < 32 || self.query_pool < 1 {
             return fail("max_fit_points must be at least 32 and query_pool at least 1");
         }
+        if self.noisy_max_iter < 1 || self.noisy_knn_k < 1 || self.noisy_kappa < 1 {
+            return fail("noisy_max_iter, noisy_knn_k and noisy_kappa must be at least 1");
+        }
+        if !angle_ok(self.noisy_theta_deg) || !(0.0..=1.0).contains(&self.noisy_threshold) {
+            return fail("noisy_theta_deg must be in (0, 180) and noisy_threshold in [0, 1]");
+        }
         if self.progress_every < 1 {
             return fail("progress_every must be at least 1");
         }
         Ok(())
+    }
+
+    /// Whether a cloud whose noise ratio is `noise` gets the noisy profile.
+    pub fn is_noisy(&self, noise: f64) -> bool {
+        self.noise_adaptive && noise >= self.noisy_threshold
+    }
+
+    /// The configuration a cloud with noise ratio `noise` is fitted with: `self`, or with the
+    /// `noisy_*` values in place of `max_iter`, `knn_k`, `kappa` and `theta_deg` (and `warm_up`
+    /// scaled to keep its share of the steps) when [`FitConfig::is_noisy`].
+    pub fn adapted_to_noise(&self, noise: f64) -> Self {
+        if !self.is_noisy(noise) {
+            return self.clone();
+        }
+        let warm_up = (self.warm_up as f64 * self.noisy_max_iter as f64 / self.max_iter as f64).round() as usize;
+        Self {
+            max_iter: self.noisy_max_iter,
+            warm_up: warm_up.min(self.noisy_max_iter),
+            knn_k: self.noisy_knn_k,
+            kappa: self.noisy_kappa,
+            theta_deg: self.noisy_theta_deg,
+            ..self.clone()
+        }
     }
 
     /// True when `task` is requested.
@@ -304,5 +365,21 @@ mod tests {
         assert!(FitConfig::from_params(&serde_json::json!({"preset": "slow"})).is_err());
         assert!(FitConfig::from_params(&serde_json::json!({"max_iter": 0})).is_err());
         assert!(FitConfig::from_params(&serde_json::json!({"tasks": ["paint"]})).is_err());
+    }
+
+    #[test]
+    fn noisy_profile_replaces_schedule_filter_and_aggregation() {
+        let c = FitConfig::preset(Preset::Default);
+        assert_eq!(c.adapted_to_noise(c.noisy_threshold - 0.01), c, "below the threshold nothing changes");
+        let noisy = c.adapted_to_noise(c.noisy_threshold);
+        assert_eq!((noisy.max_iter, noisy.knn_k, noisy.kappa), (c.noisy_max_iter, c.noisy_knn_k, c.noisy_kappa));
+        assert_eq!(noisy.theta_deg, c.noisy_theta_deg);
+        // warm-up keeps its 10% share: 3,500 of 35,000 becomes 850 of 8,500
+        assert_eq!((c.warm_up, c.max_iter, noisy.warm_up), (3_500, 35_000, 850));
+        assert_eq!(noisy.hidden_width, c.hidden_width);
+        noisy.validate().unwrap();
+        let paper = FitConfig::paper();
+        assert_eq!(paper.adapted_to_noise(1.0), paper, "the paper's schedule never adapts");
+        assert!(FitConfig::from_params(&serde_json::json!({"noisy_threshold": 1.5})).is_err());
     }
 }

@@ -64,7 +64,11 @@ pub struct FitSummary {
     pub fit_points: usize,
     /// Size of the query set Q.
     pub query_points: usize,
-    /// The configuration used.
+    /// The input's noise ratio (`lgsf_geom::noise_ratio` of the normalized cloud).
+    pub noise_ratio: f64,
+    /// Whether the noisy profile was applied (`FitConfig::noise_adaptive`).
+    pub noisy_profile: bool,
+    /// The configuration used (after the noisy profile, if applied).
     pub config: FitConfig,
     /// Seconds per stage, in order.
     pub stage_seconds: Vec<(Stage, f64)>,

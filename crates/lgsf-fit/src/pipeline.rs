@@ -5,7 +5,7 @@ use crate::inference::{aggregate_normals, project_points, sample_field, Aggregat
 use crate::network::{Mlp, Workspace};
 use crate::train::{learning_rate, Trainer, TrainingSet};
 use crate::{CancelToken, FitConfig, FitError, FitOutput, FitSummary, LossTerms, Progress, ProgressFn, Stage, Task};
-use lgsf_geom::{build_query_set, extract_isosurface, GridSpec, Normalization, PointIndex, QuerySampling};
+use lgsf_geom::{build_query_set, extract_isosurface, noise_ratio, GridSpec, Normalization, PointIndex, QuerySampling, NOISE_NEIGHBOURS, NOISE_SAMPLES};
 use lgsf_io::{PointCloud, TriangleMesh};
 use rand::seq::index::sample;
 use rand::SeedableRng;
@@ -62,6 +62,8 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, progress: ProgressFn<'
     let mut stages = Stages { progress, seconds: Vec::new() };
     let norm = Normalization::from_points(&cloud.positions);
     let unit = norm.apply_all(&cloud.positions);
+    let noise_ratio = noise_ratio(&unit, NOISE_NEIGHBOURS, NOISE_SAMPLES);
+    let config = &config.adapted_to_noise(noise_ratio);
     let field = fit_field(&unit, config, &mut stages, cancel, &mut rng)?;
     let query_points = field.query_set_size;
     let fit_points = field.points.len();
@@ -116,6 +118,8 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, progress: ProgressFn<'
             input_points: cloud.len(),
             fit_points,
             query_points,
+            noise_ratio,
+            noisy_profile: config.is_noisy(noise_ratio),
             config: config.clone(),
             stage_seconds: stages.seconds,
             final_loss,

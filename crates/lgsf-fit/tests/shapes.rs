@@ -142,6 +142,31 @@ fn same_seed_and_threads_give_identical_output() {
 }
 
 #[test]
+fn noisy_clouds_get_the_noisy_profile() {
+    let c = FitConfig { noise_adaptive: true, noisy_max_iter: 20, noisy_kappa: 16, ..config(&[Task::Normals], 40) };
+    let totals = Mutex::new(Vec::new());
+    let record = |p: &Progress| {
+        if p.stage == Stage::Fitting {
+            totals.lock().unwrap().push(p.total_steps);
+        }
+    };
+    let (clean, _) = sphere(3000, 2.0, 0.0, 5);
+    let out = fit(&clean, &c, &record, &CancelToken::new()).unwrap();
+    assert!(out.summary.noise_ratio < 0.1 && !out.summary.noisy_profile, "clean sphere: {}", out.summary.noise_ratio);
+    assert_eq!((out.summary.config.max_iter, out.summary.config.kappa), (40, c.kappa));
+    // noise of 5% of the radius is about 0.8 of the point spacing of 3,000 points (ratio ~0.63)
+    let (noisy, _) = sphere(3000, 2.0, 0.1, 5);
+    totals.lock().unwrap().clear();
+    let out = fit(&noisy, &c, &record, &CancelToken::new()).unwrap();
+    assert!(out.summary.noisy_profile, "noisy sphere: {}", out.summary.noise_ratio);
+    assert_eq!((out.summary.config.max_iter, out.summary.config.kappa), (20, 16));
+    assert!(totals.lock().unwrap().iter().all(|&t| t == 20), "progress counts the noisy profile's steps");
+    // without adaptation the same cloud keeps the configured schedule
+    let fixed = fit(&noisy, &FitConfig { noise_adaptive: false, ..c }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    assert!(!fixed.summary.noisy_profile && fixed.summary.config.max_iter == 40);
+}
+
+#[test]
 fn cancel_stops_a_fit() {
     let (cloud, _) = sphere(1000, 1.0, 0.01, 5);
     let cancel = CancelToken::new();

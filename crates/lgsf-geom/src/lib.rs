@@ -1,5 +1,5 @@
 //! Geometry for lgsf: bounding-box normalization, the kd-tree over point clouds, query-point
-//! sampling for fitting, zero-level-set extraction (sparse marching tetrahedra), mesh topology
+//! sampling for fitting, the noise estimate that picks a fitting profile, zero-level-set extraction (sparse marching tetrahedra), mesh topology
 //! and point-to-mesh distances, and the evaluation metrics (normal angle RMSE/PGP, Chamfer,
 //! point-to-mesh, F-score). It knows nothing about the network: a field is any callback that
 //! fills values for a batch of points.
@@ -13,6 +13,7 @@ pub mod knn;
 pub mod marching;
 pub mod mesh;
 pub mod metrics;
+pub mod noise;
 pub mod normalize;
 pub mod sampling;
 
@@ -22,5 +23,6 @@ pub use mesh::{point_to_mesh_distances, sample_surface, signed_volume, topology,
 pub use metrics::{
     denoise_errors, normal_errors, surface_errors, DenoiseErrors, NormalErrors, SurfaceErrors,
 };
+pub use noise::{noise_ratio, NOISE_NEIGHBOURS, NOISE_SAMPLES};
 pub use normalize::{bounding_box, Normalization};
 pub use sampling::{build_query_set, QuerySampling, QuerySet};

@@ -1,0 +1,149 @@
+//! How noisy a cloud is, from the shape of its local neighbourhoods.
+//!
+//! On a clean surface the few nearest neighbours of a point lie close to a plane, so the
+//! smallest eigenvalue of their covariance is tiny next to the middle one; noise thickens
+//! the neighbourhood until it is a blob. The ratio sqrt(lambda_min / lambda_mid) measures
+//! noise against the local point spacing, needs no scale and no normals.
+
+use crate::knn::PointIndex;
+
+/// Neighbours (besides the point itself) in each local covariance of [`noise_ratio`]: few
+/// enough that curvature adds little on clean detailed shapes.
+pub const NOISE_NEIGHBOURS: usize = 12;
+
+/// Points sampled by [`noise_ratio`] (evenly strided, so the result is deterministic).
+pub const NOISE_SAMPLES: usize = 2_000;
+
+/// The cloud's noise-to-spacing ratio: the median, over up to `samples` evenly strided points,
+/// of sqrt(lambda_min / lambda_mid) of the covariance of the point and its `k` nearest
+/// neighbours. 0 on a plane; on the 20K-point benchmark at most 0.27 for clean shapes, 0.16 to
+/// 0.39 at 0.12% noise, 0.60 to 0.71 at 0.6% and 0.71 to 0.73 at 1.2% (BENCHMARKS.md). Returns
+/// 0 for fewer than `k + 1` points.
+pub fn noise_ratio(points: &[[f32; 3]], k: usize, samples: usize) -> f64 {
+    if points.len() <= k || samples == 0 {
+        return 0.0;
+    }
+    let index = PointIndex::new(points);
+    let stride = (points.len() / samples).max(1);
+    let mut ratios: Vec<f64> = points
+        .iter()
+        .step_by(stride)
+        .take(samples)
+        .map(|&p| {
+            let neighbours: Vec<[f64; 3]> = index
+                .nearest(p, k + 1)
+                .into_iter()
+                .map(|(j, _)| points[j as usize].map(f64::from))
+                .collect();
+            let [min, mid, _] = symmetric_eigenvalues(covariance(&neighbours));
+            if mid > 0.0 {
+                (min.max(0.0) / mid).sqrt()
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    ratios.sort_unstable_by(f64::total_cmp);
+    ratios[ratios.len() / 2]
+}
+
+/// The covariance matrix (about the mean, divided by the count) of a non-empty point set.
+fn covariance(points: &[[f64; 3]]) -> [[f64; 3]; 3] {
+    let n = points.len() as f64;
+    let mean: [f64; 3] = std::array::from_fn(|a| points.iter().map(|p| p[a]).sum::<f64>() / n);
+    std::array::from_fn(|r| {
+        std::array::from_fn(|c| {
+            points
+                .iter()
+                .map(|p| (p[r] - mean[r]) * (p[c] - mean[c]))
+                .sum::<f64>()
+                / n
+        })
+    })
+}
+
+/// The eigenvalues of a symmetric 3x3 matrix, ascending (closed form: Smith, CACM 1961).
+fn symmetric_eigenvalues(m: [[f64; 3]; 3]) -> [f64; 3] {
+    let off = m[0][1].powi(2) + m[0][2].powi(2) + m[1][2].powi(2);
+    let q = (m[0][0] + m[1][1] + m[2][2]) / 3.0;
+    let spread = (m[0][0] - q).powi(2) + (m[1][1] - q).powi(2) + (m[2][2] - q).powi(2) + 2.0 * off;
+    if spread <= f64::EPSILON * q.abs().max(f64::MIN_POSITIVE) {
+        return [q; 3];
+    }
+    let p = (spread / 6.0).sqrt();
+    let b: [[f64; 3]; 3] =
+        std::array::from_fn(|r| std::array::from_fn(|c| (m[r][c] - if r == c { q } else { 0.0 }) / p));
+    let det = b[0][0] * (b[1][1] * b[2][2] - b[1][2] * b[2][1]) - b[0][1] * (b[1][0] * b[2][2] - b[1][2] * b[2][0])
+        + b[0][2] * (b[1][0] * b[2][1] - b[1][1] * b[2][0]);
+    let phi = (det / 2.0).clamp(-1.0, 1.0).acos() / 3.0;
+    let largest = q + 2.0 * p * phi.cos();
+    let smallest = q + 2.0 * p * (phi + 2.0 * std::f64::consts::PI / 3.0).cos();
+    [smallest, 3.0 * q - largest - smallest, largest]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_distr::{Distribution, Normal};
+
+    fn assert_close(a: [f64; 3], b: [f64; 3]) {
+        for i in 0..3 {
+            assert!((a[i] - b[i]).abs() < 1e-12, "{a:?} vs {b:?}");
+        }
+    }
+
+    #[test]
+    fn eigenvalues_of_diagonal_and_rotated_matrices() {
+        assert_close(symmetric_eigenvalues([[3.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 2.0]]), [1.0, 2.0, 3.0]);
+        assert_close(symmetric_eigenvalues([[2.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 2.0]]), [2.0; 3]);
+        // R diag(1, 4, 9) R^T with R a rotation by 30 degrees about z then 45 about x
+        let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+        let (c2, s2) = (45f64.to_radians().cos(), 45f64.to_radians().sin());
+        let rz = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]];
+        let rx = [[1.0, 0.0, 0.0], [0.0, c2, -s2], [0.0, s2, c2]];
+        let r: [[f64; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| (0..3).map(|k| rx[i][k] * rz[k][j]).sum()));
+        let d = [1.0, 4.0, 9.0];
+        let m = std::array::from_fn(|i| std::array::from_fn(|j| (0..3).map(|k| r[i][k] * d[k] * r[j][k]).sum()));
+        assert_close(symmetric_eigenvalues(m), d);
+    }
+
+    #[test]
+    fn hand_computed_neighbourhood() {
+        // the origin and its six neighbours on the axes: variances 8/7, 2/7 and 0.5/7,
+        // so the ratio is sqrt(0.5 / 2) = 0.5
+        let points = [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [-2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 0.5], [0.0, 0.0, -0.5]];
+        assert!((noise_ratio(&points, 6, 1) - 0.5).abs() < 1e-6);
+        assert_eq!(noise_ratio(&points[..3], 6, 1), 0.0, "too few points");
+    }
+
+    /// Uniform points on the unit sphere, moved along the normal by N(0, sigma).
+    fn noisy_sphere(n: usize, sigma: f64, seed: u64) -> Vec<[f32; 3]> {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let normal = Normal::new(0.0, 1.0).unwrap();
+        (0..n)
+            .map(|_| {
+                let z: f64 = rng.gen_range(-1.0..1.0);
+                let t: f64 = rng.gen_range(0.0..std::f64::consts::TAU);
+                let r = (1.0 - z * z).sqrt();
+                let radius = 1.0 + sigma * normal.sample(&mut rng);
+                [r * t.cos(), r * t.sin(), z].map(|c| (c * radius) as f32)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn separates_clean_from_noisy_surfaces() {
+        // 20K points on a sphere of diagonal 2 sqrt 3 ~ 3.46: the benchmark's noise levels
+        // are 0.12%, 0.6% and 1.2% of the diagonal
+        let diagonal = 2.0 * 3f64.sqrt();
+        let ratio = |fraction: f64| noise_ratio(&noisy_sphere(20_000, fraction * diagonal, 3), NOISE_NEIGHBOURS, NOISE_SAMPLES);
+        let (clean, low, med, high) = (ratio(0.0), ratio(0.0012), ratio(0.006), ratio(0.012));
+        assert!(clean < 0.05, "clean sphere {clean}");
+        assert!(low > clean && low < 0.4, "low noise {low}");
+        assert!(med > 0.5 && high > med, "medium {med}, high {high}");
+        // a plane has no thickness at all
+        let plane: Vec<[f32; 3]> = (0..900).map(|i| [(i % 30) as f32, (i / 30) as f32 * 1.1, 0.0]).collect();
+        assert!(noise_ratio(&plane, NOISE_NEIGHBOURS, NOISE_SAMPLES) < 1e-6);
+    }
+}
