@@ -67,10 +67,10 @@ fn symmetric_eigenvalues(m: [[f64; 3]; 3]) -> [f64; 3] {
     let off = m[0][1].powi(2) + m[0][2].powi(2) + m[1][2].powi(2);
     let q = (m[0][0] + m[1][1] + m[2][2]) / 3.0;
     let spread = (m[0][0] - q).powi(2) + (m[1][1] - q).powi(2) + (m[2][2] - q).powi(2) + 2.0 * off;
-    if spread <= f64::EPSILON * q.abs().max(f64::MIN_POSITIVE) {
+    let p = (spread / 6.0).sqrt();
+    if p <= f64::EPSILON * q.abs() {
         return [q; 3];
     }
-    let p = (spread / 6.0).sqrt();
     let b: [[f64; 3]; 3] =
         std::array::from_fn(|r| std::array::from_fn(|c| (m[r][c] - if r == c { q } else { 0.0 }) / p));
     let det = b[0][0] * (b[1][1] * b[2][2] - b[1][2] * b[2][1]) - b[0][1] * (b[1][0] * b[2][2] - b[1][2] * b[2][0])
@@ -115,6 +115,8 @@ mod tests {
         let points = [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [-2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 0.5], [0.0, 0.0, -0.5]];
         assert!((noise_ratio(&points, 6, 1) - 0.5).abs() < 1e-6);
         assert_eq!(noise_ratio(&points[..3], 6, 1), 0.0, "too few points");
+        assert_eq!(noise_ratio(&[[1.0, 2.0, 3.0]; 20], 6, 5), 0.0, "coincident points");
+        assert_eq!(symmetric_eigenvalues([[0.0; 3]; 3]), [0.0; 3]);
     }
 
     /// Uniform points on the unit sphere, moved along the normal by N(0, sigma).
