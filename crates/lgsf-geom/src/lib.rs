@@ -1,8 +1,8 @@
 //! Geometry for lgsf: bounding-box normalization, the kd-tree over point clouds, query-point
 //! sampling for fitting, the noise estimate that picks a fitting profile, zero-level-set
 //! extraction (sparse marching tetrahedra), mesh topology and point-to-mesh distances, and the
-//! evaluation metrics (normal angle RMSE/PGP, Chamfer, point-to-mesh, F-score). It knows nothing about the network: a field is any callback that
-//! fills values for a batch of points.
+//! evaluation metrics (normal angle RMSE/PGP, Chamfer, point-to-mesh, F-score). It knows
+//! nothing about the network: a field is any callback that fills values for a batch of points.
 //!
 //! Threading: batch queries (kNN batches, point-to-mesh distances, metric nearest-neighbour
 //! passes, polygonization of the kept cells) run on the ambient rayon pool, so the caller bounds the
