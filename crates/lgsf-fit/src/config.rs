@@ -321,10 +321,11 @@ impl FitConfig {
         if !self.is_noisy(noise) {
             return self.clone();
         }
+        // `validate` keeps warm_up <= max_iter, so the scaled warm-up stays <= noisy_max_iter
         let warm_up = (self.warm_up as f64 * self.noisy_max_iter as f64 / self.max_iter as f64).round() as usize;
         Self {
             max_iter: self.noisy_max_iter,
-            warm_up: warm_up.min(self.noisy_max_iter),
+            warm_up,
             knn_k: self.noisy_knn_k,
             kappa: self.noisy_kappa,
             theta_deg: self.noisy_theta_deg,

@@ -5,7 +5,7 @@ use crate::inference::{aggregate_normals, project_points, sample_field, Aggregat
 use crate::network::{Mlp, Workspace};
 use crate::train::{learning_rate, Trainer, TrainingSet};
 use crate::{CancelToken, FitConfig, FitError, FitOutput, FitSummary, LossTerms, Progress, ProgressFn, Stage, Task};
-use lgsf_geom::{build_query_set, extract_isosurface, noise_ratio, GridSpec, Normalization, PointIndex, QuerySampling, NOISE_NEIGHBOURS, NOISE_SAMPLES};
+use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, noise_ratio, GridSpec, Normalization, PointIndex, QuerySampling, NOISE_NEIGHBOURS, NOISE_SAMPLES};
 use lgsf_io::{PointCloud, TriangleMesh};
 use rand::seq::index::sample;
 use rand::SeedableRng;
@@ -62,9 +62,11 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, progress: ProgressFn<'
     let mut stages = Stages { progress, seconds: Vec::new() };
     let norm = Normalization::from_points(&cloud.positions);
     let unit = norm.apply_all(&cloud.positions);
-    let noise_ratio = noise_ratio(&unit, NOISE_NEIGHBOURS, NOISE_SAMPLES);
+    let input = FitInput::new(&unit, config, &mut stages, &mut rng)?;
+    // measured on the points the field is fitted to, so at the spacing the fit sees
+    let noise_ratio = noise_ratio(&input.points, &input.index, NOISE_NEIGHBOURS, NOISE_SAMPLES);
     let config = &config.adapted_to_noise(noise_ratio);
-    let field = fit_field(&unit, config, &mut stages, cancel, &mut rng)?;
+    let field = fit_field(input, config, &mut stages, cancel, &mut rng)?;
     let query_points = field.query_set_size;
     let fit_points = field.points.len();
     let final_loss = field.final_loss;
@@ -84,7 +86,8 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, progress: ProgressFn<'
         let mut current_normals = normals.clone();
         stages.report(Stage::Denoising, 1, rounds, None);
         for round in 1..rounds {
-            let refit = fit_field(&points, config, &mut stages, cancel, &mut rng)?;
+            let input = FitInput::new(&points, config, &mut stages, &mut rng)?;
+            let refit = fit_field(input, config, &mut stages, cancel, &mut rng)?;
             let (sample, n_in) = stages.run(Stage::Inference, |_| Ok(infer(&refit, &points, config)))?;
             points = project_points(&points, &sample.f, &n_in);
             current_normals = n_in.iter().map(|n| n.map(|v| -v)).collect();
@@ -102,7 +105,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, progress: ProgressFn<'
     let mesh = if config.wants(Task::Mesh) {
         Some(stages.run(Stage::Meshing, |st| {
             st.report(Stage::Meshing, 0, 1, None);
-            let mesh = extract_mesh(&field.net, &unit, &norm, config);
+            let mesh = extract_mesh(&field.net, &cloud.positions, &norm, config);
             st.report(Stage::Meshing, 1, 1, None);
             Ok(mesh)
         })?)
@@ -127,22 +130,38 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, progress: ProgressFn<'
     })
 }
 
-/// Subsamples, builds Q and trains a fresh network on `points` (normalized).
-fn fit_field(points: &[[f32; 3]], config: &FitConfig, stages: &mut Stages<'_>, cancel: &CancelToken, rng: &mut ChaCha8Rng) -> Result<FittedField, FitError> {
-    let (fit_points, queries) = stages.run(Stage::Sampling, |st| {
-        st.report(Stage::Sampling, 0, 1, None);
-        let fit_points: Vec<[f32; 3]> = if points.len() > config.max_fit_points {
-            let mut idx = sample(rng, points.len(), config.max_fit_points).into_vec();
-            idx.sort_unstable();
-            idx.into_iter().map(|i| points[i]).collect()
-        } else {
-            points.to_vec()
-        };
-        let index = PointIndex::new(&fit_points);
+/// The points a field is fitted to (at most `max_fit_points` of the cloud) and their index.
+struct FitInput {
+    points: Vec<[f32; 3]>,
+    index: PointIndex,
+}
+
+impl FitInput {
+    /// Subsamples `points` (normalized) when there are more than `config.max_fit_points`.
+    fn new(points: &[[f32; 3]], config: &FitConfig, stages: &mut Stages<'_>, rng: &mut ChaCha8Rng) -> Result<Self, FitError> {
+        stages.run(Stage::Sampling, |st| {
+            st.report(Stage::Sampling, 0, 1, None);
+            let points: Vec<[f32; 3]> = if points.len() > config.max_fit_points {
+                let mut idx = sample(rng, points.len(), config.max_fit_points).into_vec();
+                idx.sort_unstable();
+                idx.into_iter().map(|i| points[i]).collect()
+            } else {
+                points.to_vec()
+            };
+            let index = PointIndex::new(&points);
+            Ok(Self { points, index })
+        })
+    }
+}
+
+/// Builds Q and trains a fresh network on `input` (the Sampling stage began in [`FitInput::new`]).
+fn fit_field(input: FitInput, config: &FitConfig, stages: &mut Stages<'_>, cancel: &CancelToken, rng: &mut ChaCha8Rng) -> Result<FittedField, FitError> {
+    let FitInput { points: fit_points, index } = input;
+    let queries = stages.run(Stage::Sampling, |st| {
         let params = QuerySampling { dis_k: config.dis_k, scale_base: config.query_scale, pool: config.query_pool, knn_k: config.knn_k };
         let queries = build_query_set(&fit_points, &index, &params, rng);
         st.report(Stage::Sampling, 1, 1, None);
-        Ok((fit_points, queries))
+        Ok(queries)
     })?;
     check(cancel)?;
     stages.run(Stage::Fitting, move |st| {
@@ -196,14 +215,8 @@ fn infer(field: &FittedField, targets: &[[f32; 3]], config: &FitConfig) -> (Fiel
 }
 
 /// Marching over the cloud's normalized bounding box padded by `mesh_padding`, mapped back.
-fn extract_mesh(net: &Mlp, unit: &[[f32; 3]], norm: &Normalization, config: &FitConfig) -> TriangleMesh {
-    let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
-    for p in unit {
-        for c in 0..3 {
-            lo[c] = lo[c].min(p[c]);
-            hi[c] = hi[c].max(p[c]);
-        }
-    }
+fn extract_mesh(net: &Mlp, positions: &[[f64; 3]], norm: &Normalization, config: &FitConfig) -> TriangleMesh {
+    let (lo, hi) = bounding_box(positions).map_or(([0.0; 3], [0.0; 3]), |(lo, hi)| (norm.to_unit(lo), norm.to_unit(hi)));
     let pad = config.mesh_padding as f32;
     let grid = GridSpec { min: lo.map(|v| v - pad), max: hi.map(|v| v + pad), resolution: config.mesh_resolution };
     let mut ws = Workspace::new(net.architecture(), EVAL_CHUNK);

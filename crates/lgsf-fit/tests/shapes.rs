@@ -162,8 +162,13 @@ fn noisy_clouds_get_the_noisy_profile() {
     assert_eq!((out.summary.config.max_iter, out.summary.config.kappa), (20, 16));
     assert!(totals.lock().unwrap().iter().all(|&t| t == 20), "progress counts the noisy profile's steps");
     // without adaptation the same cloud keeps the configured schedule
-    let fixed = fit(&noisy, &FitConfig { noise_adaptive: false, ..c }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    let fixed = fit(&noisy, &FitConfig { noise_adaptive: false, ..c.clone() }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
     assert!(!fixed.summary.noisy_profile && fixed.summary.config.max_iter == 40);
+    // the ratio is measured on the points the field is fitted to: a quarter of them are twice
+    // as far apart, so the same noise is a smaller share of the spacing
+    let sparse = fit(&noisy, &FitConfig { max_fit_points: 750, ..c }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    let (dense_ratio, sparse_ratio) = (out.summary.noise_ratio, sparse.summary.noise_ratio);
+    assert!(sparse_ratio < 0.8 * dense_ratio && !sparse.summary.noisy_profile, "{sparse_ratio} vs {dense_ratio}");
 }
 
 #[test]

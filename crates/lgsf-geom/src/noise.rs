@@ -16,14 +16,14 @@ pub const NOISE_SAMPLES: usize = 2_000;
 
 /// The cloud's noise-to-spacing ratio: the median, over up to `samples` evenly strided points,
 /// of sqrt(lambda_min / lambda_mid) of the covariance of the point and its `k` nearest
-/// neighbours. 0 on a plane; on the 20K-point benchmark at most 0.27 for clean shapes, 0.16 to
+/// neighbours (found with `index`, built on `points`). 0 on a plane; on the 20K-point benchmark at most 0.27 for clean shapes, 0.16 to
 /// 0.39 at 0.12% noise, 0.60 to 0.71 at 0.6% and 0.71 to 0.73 at 1.2% (BENCHMARKS.md). Returns
 /// 0 for fewer than `k + 1` points.
-pub fn noise_ratio(points: &[[f32; 3]], k: usize, samples: usize) -> f64 {
+pub fn noise_ratio(points: &[[f32; 3]], index: &PointIndex, k: usize, samples: usize) -> f64 {
+    debug_assert_eq!(index.len(), points.len(), "the index must be built on `points`");
     if points.len() <= k || samples == 0 {
         return 0.0;
     }
-    let index = PointIndex::new(points);
     let stride = (points.len() / samples).max(1);
     let mut ratios: Vec<f64> = points
         .iter()
@@ -87,6 +87,11 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_distr::{Distribution, Normal};
 
+    /// [`noise_ratio`] with its own index.
+    fn ratio_of(points: &[[f32; 3]], k: usize, samples: usize) -> f64 {
+        noise_ratio(points, &PointIndex::new(points), k, samples)
+    }
+
     fn assert_close(a: [f64; 3], b: [f64; 3]) {
         for i in 0..3 {
             assert!((a[i] - b[i]).abs() < 1e-12, "{a:?} vs {b:?}");
@@ -113,9 +118,9 @@ mod tests {
         // the origin and its six neighbours on the axes: variances 8/7, 2/7 and 0.5/7,
         // so the ratio is sqrt(0.5 / 2) = 0.5
         let points = [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [-2.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, 0.5], [0.0, 0.0, -0.5]];
-        assert!((noise_ratio(&points, 6, 1) - 0.5).abs() < 1e-6);
-        assert_eq!(noise_ratio(&points[..3], 6, 1), 0.0, "too few points");
-        assert_eq!(noise_ratio(&[[1.0, 2.0, 3.0]; 20], 6, 5), 0.0, "coincident points");
+        assert!((ratio_of(&points, 6, 1) - 0.5).abs() < 1e-6);
+        assert_eq!(ratio_of(&points[..3], 6, 1), 0.0, "too few points");
+        assert_eq!(ratio_of(&[[1.0, 2.0, 3.0]; 20], 6, 5), 0.0, "coincident points");
         assert_eq!(symmetric_eigenvalues([[0.0; 3]; 3]), [0.0; 3]);
     }
 
@@ -139,13 +144,13 @@ mod tests {
         // 20K points on a sphere of diagonal 2 sqrt 3 ~ 3.46: the benchmark's noise levels
         // are 0.12%, 0.6% and 1.2% of the diagonal
         let diagonal = 2.0 * 3f64.sqrt();
-        let ratio = |fraction: f64| noise_ratio(&noisy_sphere(20_000, fraction * diagonal, 3), NOISE_NEIGHBOURS, NOISE_SAMPLES);
+        let ratio = |fraction: f64| ratio_of(&noisy_sphere(20_000, fraction * diagonal, 3), NOISE_NEIGHBOURS, NOISE_SAMPLES);
         let (clean, low, med, high) = (ratio(0.0), ratio(0.0012), ratio(0.006), ratio(0.012));
         assert!(clean < 0.05, "clean sphere {clean}");
         assert!(low > clean && low < 0.4, "low noise {low}");
         assert!(med > 0.5 && high > med, "medium {med}, high {high}");
         // a plane has no thickness at all
         let plane: Vec<[f32; 3]> = (0..900).map(|i| [(i % 30) as f32, (i / 30) as f32 * 1.1, 0.0]).collect();
-        assert!(noise_ratio(&plane, NOISE_NEIGHBOURS, NOISE_SAMPLES) < 1e-6);
+        assert!(ratio_of(&plane, NOISE_NEIGHBOURS, NOISE_SAMPLES) < 1e-6);
     }
 }

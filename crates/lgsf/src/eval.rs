@@ -185,6 +185,8 @@ fn evaluate_denoise(config: &FitConfig, dir: &Path, name: &str, clean: &Path, me
         variant: name.split_once('_').map_or("", |(_, v)| v).to_owned(),
         points: cloud.len(),
         seconds,
+        noise_ratio: Some(out.summary.noise_ratio),
+        noisy_profile: Some(out.summary.noisy_profile),
         denoise_chamfer: Some(e.chamfer),
         denoise_p2m: Some(e.point_to_mesh),
         ..ShapeResult::default()
