@@ -2,6 +2,19 @@
 
 use serde::{Deserialize, Serialize};
 
+/// Most refits a denoising run may ask for (`denoise_rounds`, `noisy_denoise_rounds`): each
+/// costs a whole fit.
+const MAX_DENOISE_ROUNDS: usize = 10;
+
+/// The fields the noisy profile replaces, with their `noisy_*` counterparts.
+const NOISY_COUNTERPARTS: [(&str, &str); 5] = [
+    ("max_iter", "noisy_max_iter"),
+    ("knn_k", "noisy_knn_k"),
+    ("kappa", "noisy_kappa"),
+    ("theta_deg", "noisy_theta_deg"),
+    ("denoise_rounds", "noisy_denoise_rounds"),
+];
+
 /// What a fit produces beyond the fitted field.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -114,7 +127,10 @@ pub struct FitConfig {
     pub noisy_kappa: usize,
     /// theta of Eq. 12, in degrees, for a noisy cloud.
     pub noisy_theta_deg: f64,
-    /// Refits on the denoised cloud after the first projection.
+    /// `denoise_rounds` for a noisy cloud: one refit on the projected points roughly halves
+    /// what is left of 2-3% noise (BENCHMARKS.md, "Denoising").
+    pub noisy_denoise_rounds: usize,
+    /// Refits on the denoised cloud after the first projection (at most 10).
     pub denoise_rounds: usize,
     /// Marching-cubes cells along the longest side of the padded bounding box.
     pub mesh_resolution: usize,
@@ -170,6 +186,7 @@ impl FitConfig {
             noisy_knn_k: 8,
             noisy_kappa: 8,
             noisy_theta_deg: 15.0,
+            noisy_denoise_rounds: 0,
             denoise_rounds: 0,
             mesh_resolution: 256,
             mesh_padding: 0.05,
@@ -197,12 +214,14 @@ impl FitConfig {
             query_scale: 0.3,
             // Noisy clouds (medium and high noise) get the `fast` schedule, a 4x wider L_v
             // filter and a wider aggregation: more accurate there than the full budget, at a
-            // third of its cost (BENCHMARKS.md, "Noisy clouds").
+            // third of its cost (BENCHMARKS.md, "Noisy clouds"); their denoised cloud is
+            // refitted once (BENCHMARKS.md, "Denoising").
             noise_adaptive: true,
             noisy_max_iter: 8_500,
             noisy_knn_k: 32,
             noisy_kappa: 64,
             noisy_theta_deg: 45.0,
+            noisy_denoise_rounds: 1,
             ..ours.clone()
         };
         match preset {
@@ -230,7 +249,9 @@ impl FitConfig {
 
     /// Resolves API/CLI parameters: `{"preset": "fast", "tasks": [...], <any field>: value}`.
     /// Starts from the preset (default: `default`), applies every other key as a field
-    /// override, rejects unknown keys and invalid values.
+    /// override, rejects unknown keys and invalid values. A field the noisy profile replaces
+    /// (`max_iter`, `knn_k`, `kappa`, `theta_deg`, `denoise_rounds`), given without its
+    /// `noisy_*` counterpart, sets both: an explicit value is meant for every cloud.
     pub fn from_params(params: &serde_json::Value) -> Result<Self, ConfigError> {
         let obj = match params {
             serde_json::Value::Null => return Ok(Self::default()),
@@ -252,6 +273,11 @@ impl FitConfig {
                 return Err(ConfigError(format!("unknown parameter `{key}`")));
             }
             target.insert(key.clone(), value.clone());
+        }
+        for (field, noisy) in NOISY_COUNTERPARTS {
+            if let (Some(value), false) = (obj.get(field), obj.contains_key(noisy)) {
+                target.insert(noisy.to_owned(), value.clone());
+            }
         }
         let config: Self = serde_json::from_value(merged).map_err(|e| ConfigError(e.to_string()))?;
         config.validate()?;
@@ -303,6 +329,9 @@ impl FitConfig {
         if !angle_ok(self.noisy_theta_deg) || !(0.0..=1.0).contains(&self.noisy_threshold) {
             return fail("noisy_theta_deg must be in (0, 180) and noisy_threshold in [0, 1]");
         }
+        if self.denoise_rounds > MAX_DENOISE_ROUNDS || self.noisy_denoise_rounds > MAX_DENOISE_ROUNDS {
+            return fail(&format!("denoise_rounds and noisy_denoise_rounds must be at most {MAX_DENOISE_ROUNDS}"));
+        }
         if self.progress_every < 1 {
             return fail("progress_every must be at least 1");
         }
@@ -315,8 +344,9 @@ impl FitConfig {
     }
 
     /// The configuration a cloud with noise ratio `noise` is fitted with: `self`, or with the
-    /// `noisy_*` values in place of `max_iter`, `knn_k`, `kappa` and `theta_deg` (and `warm_up`
-    /// scaled to keep its share of the steps) when [`FitConfig::is_noisy`].
+    /// `noisy_*` values in place of `max_iter`, `knn_k`, `kappa`, `theta_deg` and
+    /// `denoise_rounds` (and `warm_up` scaled to keep its share of the steps) when
+    /// [`FitConfig::is_noisy`].
     pub fn adapted_to_noise(&self, noise: f64) -> Self {
         if !self.is_noisy(noise) {
             return self.clone();
@@ -329,6 +359,7 @@ impl FitConfig {
             knn_k: self.noisy_knn_k,
             kappa: self.noisy_kappa,
             theta_deg: self.noisy_theta_deg,
+            denoise_rounds: self.noisy_denoise_rounds,
             ..self.clone()
         }
     }
@@ -369,12 +400,25 @@ mod tests {
     }
 
     #[test]
+    fn explicit_values_reach_noisy_clouds_unless_their_noisy_field_is_given() {
+        let c = FitConfig::from_params(&serde_json::json!({"max_iter": 9_000, "kappa": 20, "denoise_rounds": 2,
+            "noisy_kappa": 30}))
+        .unwrap();
+        assert_eq!((c.noisy_max_iter, c.noisy_kappa, c.noisy_denoise_rounds), (9_000, 30, 2));
+        let noisy = c.adapted_to_noise(1.0);
+        assert_eq!((noisy.max_iter, noisy.kappa, noisy.denoise_rounds), (9_000, 30, 2));
+        let preset = FitConfig::preset(Preset::Default);
+        assert_eq!((c.noisy_knn_k, c.noisy_theta_deg), (preset.noisy_knn_k, preset.noisy_theta_deg), "untouched fields keep the preset's");
+    }
+
+    #[test]
     fn noisy_profile_replaces_schedule_filter_and_aggregation() {
         let c = FitConfig::preset(Preset::Default);
         assert_eq!(c.adapted_to_noise(c.noisy_threshold - 0.01), c, "below the threshold nothing changes");
         let noisy = c.adapted_to_noise(c.noisy_threshold);
         assert_eq!((noisy.max_iter, noisy.knn_k, noisy.kappa), (c.noisy_max_iter, c.noisy_knn_k, c.noisy_kappa));
-        assert_eq!(noisy.theta_deg, c.noisy_theta_deg);
+        assert_eq!((noisy.theta_deg, noisy.denoise_rounds), (c.noisy_theta_deg, 1));
+        assert_eq!(c.denoise_rounds, 0, "clean clouds are projected once");
         // warm-up keeps its 10% share: 3,500 of 35,000 becomes 850 of 8,500
         assert_eq!((c.warm_up, c.max_iter, noisy.warm_up), (3_500, 35_000, 850));
         assert_eq!(noisy.hidden_width, c.hidden_width);
@@ -382,5 +426,7 @@ mod tests {
         let paper = FitConfig::paper();
         assert_eq!(paper.adapted_to_noise(1.0), paper, "the paper's schedule never adapts");
         assert!(FitConfig::from_params(&serde_json::json!({"noisy_threshold": 1.5})).is_err());
+        assert!(FitConfig::from_params(&serde_json::json!({"noisy_denoise_rounds": 11})).is_err());
+        assert!(FitConfig::from_params(&serde_json::json!({"denoise_rounds": 10})).is_ok());
     }
 }

@@ -143,17 +143,18 @@ fn same_seed_and_threads_give_identical_output() {
 
 #[test]
 fn noisy_clouds_get_the_noisy_profile() {
-    let c = FitConfig { noise_adaptive: true, noisy_max_iter: 20, noisy_kappa: 16, ..config(&[Task::Normals], 40) };
-    let totals = Mutex::new(Vec::new());
-    let record = |p: &Progress| {
-        if p.stage == Stage::Fitting {
-            totals.lock().unwrap().push(p.total_steps);
-        }
+    let c = FitConfig { noise_adaptive: true, noisy_max_iter: 20, noisy_kappa: 16, noisy_denoise_rounds: 1, ..config(&[Task::Normals, Task::Denoise], 40) };
+    let (totals, rounds) = (Mutex::new(Vec::new()), Mutex::new(Vec::new()));
+    let record = |p: &Progress| match p.stage {
+        Stage::Fitting => totals.lock().unwrap().push(p.total_steps),
+        Stage::Denoising => rounds.lock().unwrap().push(p.total_steps),
+        _ => {}
     };
     let (clean, _) = sphere(3000, 2.0, 0.0, 5);
     let out = fit(&clean, &c, &record, &CancelToken::new()).unwrap();
     assert!(out.summary.noise_ratio < 0.1 && !out.summary.noisy_profile, "clean sphere: {}", out.summary.noise_ratio);
     assert_eq!((out.summary.config.max_iter, out.summary.config.kappa), (40, c.kappa));
+    assert!(rounds.lock().unwrap().iter().all(|&r| r == 1), "a clean cloud is projected once");
     // noise of 5% of the radius is about 0.8 of the point spacing of 3,000 points (ratio ~0.63)
     let (noisy, _) = sphere(3000, 2.0, 0.1, 5);
     totals.lock().unwrap().clear();
@@ -161,6 +162,8 @@ fn noisy_clouds_get_the_noisy_profile() {
     assert!(out.summary.noisy_profile, "noisy sphere: {}", out.summary.noise_ratio);
     assert_eq!((out.summary.config.max_iter, out.summary.config.kappa), (20, 16));
     assert!(totals.lock().unwrap().iter().all(|&t| t == 20), "progress counts the noisy profile's steps");
+    assert_eq!(*rounds.lock().unwrap().last().unwrap(), 2, "a noisy cloud is refitted once");
+    assert_eq!(totals.lock().unwrap().len(), 2 * 3, "two fits, each reporting 0, 10 and 20 steps");
     // without adaptation the same cloud keeps the configured schedule
     let fixed = fit(&noisy, &FitConfig { noise_adaptive: false, ..c.clone() }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
     assert!(!fixed.summary.noisy_profile && fixed.summary.config.max_iter == 40);
