@@ -16,9 +16,9 @@ pub const NOISE_SAMPLES: usize = 2_000;
 
 /// The cloud's noise-to-spacing ratio: the median, over up to `samples` evenly strided points,
 /// of sqrt(lambda_min / lambda_mid) of the covariance of the point and its `k` nearest
-/// neighbours (found with `index`, built on `points`). 0 on a plane; on the 20K-point benchmark at most 0.27 for clean shapes, 0.16 to
-/// 0.39 at 0.12% noise, 0.60 to 0.71 at 0.6% and 0.71 to 0.73 at 1.2% (BENCHMARKS.md). Returns
-/// 0 for fewer than `k + 1` points.
+/// neighbours (found with `index`, built on `points`). 0 on a plane; on the 20K-point
+/// benchmark at most 0.27 for clean shapes, 0.16 to 0.39 at 0.12% noise, 0.60 to 0.71 at 0.6%
+/// and 0.71 to 0.73 at 1.2% (BENCHMARKS.md). Returns 0 for fewer than `k + 1` points.
 pub fn noise_ratio(points: &[[f32; 3]], index: &PointIndex, k: usize, samples: usize) -> f64 {
     debug_assert_eq!(index.len(), points.len(), "the index must be built on `points`");
     if points.len() <= k || samples == 0 {
