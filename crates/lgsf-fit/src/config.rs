@@ -93,6 +93,12 @@ pub struct FitConfig {
     pub lambda_d: f32,
     /// lambda2, weight of L_n (paper: 0.01).
     pub lambda_n: f32,
+    /// Weight of NeuralGF's point-distance term on the batch's raw points, mean |f(p)|
+    /// (method.md section 3; not in the paper's equations: 0 leaves it out).
+    pub raw_distance_weight: f32,
+    /// Differentiate L_d through n_p, the field's normal at each query's nearest raw point
+    /// (one more backward pass per step); false holds n_p constant within each step.
+    pub near_normal_gradient: bool,
     /// rho in the L_n confidence weight exp(-rho |f(q)|) (paper: 60).
     pub rho: f32,
     /// Adam learning rate at the end of warm-up (paper: 1e-3).
@@ -171,6 +177,8 @@ impl FitConfig {
             sd_projected_weight: 10.0,
             lambda_d: 0.1,
             lambda_n: 0.01,
+            raw_distance_weight: 0.0,
+            near_normal_gradient: false,
             rho: 60.0,
             learning_rate: 1e-3,
             adam_beta1: 0.9,
@@ -228,8 +236,10 @@ impl FitConfig {
             Preset::Paper => paper,
             // Measured on the 20K-point benchmark (BENCHMARKS.md): at a fixed CPU budget, many
             // small-batch steps beat fewer large-batch steps. About 240 s of one core for a clean
-            // cloud and 60 s for a noisy one (`fast`: 60 s for every cloud).
-            Preset::Default => Self { max_iter: 35_000, warm_up: 3_500, ..small_batch.clone() },
+            // cloud and 60 s for a noisy one (`fast`: 60 s for every cloud). Clean and low-noise
+            // clouds match the field against the 1, 2 and 4 nearest raw points (K 4): sharper
+            // detail over 35,000 steps (BENCHMARKS.md, "K 4 for clean and low-noise clouds").
+            Preset::Default => Self { max_iter: 35_000, warm_up: 3_500, knn_k: 4, ..small_batch.clone() },
             Preset::Fast => Self { max_iter: 8_500, warm_up: 850, ..small_batch },
             Preset::Tiny => Self {
                 hidden_layers: 4,
@@ -335,6 +345,10 @@ impl FitConfig {
         if self.progress_every < 1 {
             return fail("progress_every must be at least 1");
         }
+        let weights = [self.sd_projected_weight, self.lambda_d, self.lambda_n, self.raw_distance_weight, self.rho];
+        if !weights.iter().all(|w| w.is_finite() && *w >= 0.0) {
+            return fail("sd_projected_weight, lambda_d, lambda_n, raw_distance_weight and rho must be finite and non-negative");
+        }
         Ok(())
     }
 
@@ -397,6 +411,9 @@ mod tests {
         assert!(FitConfig::from_params(&serde_json::json!({"preset": "slow"})).is_err());
         assert!(FitConfig::from_params(&serde_json::json!({"max_iter": 0})).is_err());
         assert!(FitConfig::from_params(&serde_json::json!({"tasks": ["paint"]})).is_err());
+        assert!(FitConfig::from_params(&serde_json::json!({"raw_distance_weight": -0.1})).is_err());
+        assert!(FitConfig::from_params(&serde_json::json!({"lambda_d": -1.0})).is_err());
+        assert_eq!(FitConfig::from_params(&serde_json::json!({"raw_distance_weight": 0.1})).unwrap().raw_distance_weight, 0.1);
     }
 
     #[test]
@@ -418,6 +435,7 @@ mod tests {
         let noisy = c.adapted_to_noise(c.noisy_threshold);
         assert_eq!((noisy.max_iter, noisy.knn_k, noisy.kappa), (c.noisy_max_iter, c.noisy_knn_k, c.noisy_kappa));
         assert_eq!((noisy.theta_deg, noisy.denoise_rounds), (c.noisy_theta_deg, 1));
+        assert_eq!((c.knn_k, noisy.knn_k), (4, 32), "a narrow L_v filter for clean clouds, a wide one for noisy ones");
         assert_eq!(c.denoise_rounds, 0, "clean clouds are projected once");
         // warm-up keeps its 10% share: 3,500 of 35,000 becomes 850 of 8,500
         assert_eq!((c.warm_up, c.max_iter, noisy.warm_up), (3_500, 35_000, 850));

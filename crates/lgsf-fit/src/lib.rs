@@ -88,7 +88,10 @@ pub struct LossTerms {
     pub d: f64,
     /// L_n (before lambda2).
     pub n: f64,
-    /// L = L_sd + L_v + lambda1 L_d + lambda2 L_n.
+    /// Mean |f(p)| over the batch's raw points: NeuralGF's point-distance term on them
+    /// (||p' - p|| = |f(p)|), before its weight `raw_distance_weight`.
+    pub raw_distance: f64,
+    /// L = L_sd + L_v + lambda1 L_d + lambda2 L_n (+ the weighted raw-point distance).
     pub total: f64,
 }
 

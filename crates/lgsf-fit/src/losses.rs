@@ -44,6 +44,12 @@ pub fn sd_term(f: f64, weight: f64) -> (f64, f64) {
     (weight * f * f, 2.0 * weight * f)
 }
 
+/// NeuralGF's point-distance term on one raw point p: ||p' - p|| = |f(p)| for the
+/// projection p' = p - f(p) n_p; returns (value, d/df).
+pub fn raw_distance_term(f: f64) -> (f64, f64) {
+    (f.abs(), f.signum())
+}
+
 /// Multi-scale L_v for one query: sum_j || f nbar - H_j ||; returns (value, d/df, d/dnbar).
 pub fn v_term(f: f64, nbar: V3, targets: &[V3]) -> (f64, f64, V3) {
     let (mut value, mut df, mut dn) = (0.0, 0.0, [0.0; 3]);
@@ -58,15 +64,15 @@ pub fn v_term(f: f64, nbar: V3, targets: &[V3]) -> (f64, f64, V3) {
     (value, df, dn)
 }
 
-/// L_d for one query: ||r|| + |r . n_p| + |r . n_q'| with r = q' - p_q; n_p is a constant
-/// target. Returns (value, d/dq', d/dn_q').
-pub fn d_term(q_proj: V3, p_near: V3, n_p: V3, n_proj: V3) -> (f64, V3, V3) {
+/// L_d for one query: ||r|| + |r . n_p| + |r . n_q'| with r = q' - p_q and n_p the field's
+/// normal at p_q. Returns (value, d/dq', d/dn_p, d/dn_q').
+pub fn d_term(q_proj: V3, p_near: V3, n_p: V3, n_proj: V3) -> (f64, V3, V3, V3) {
     let r = sub(q_proj, p_near);
     let len = (dot(r, r) + NORM_EPS).sqrt();
     let (a, b) = (dot(r, n_p), dot(r, n_proj));
     let value = len + a.abs() + b.abs();
     let dr = add(add(scale(r, 1.0 / len), scale(n_p, a.signum())), scale(n_proj, b.signum()));
-    (value, dr, scale(r, b.signum()))
+    (value, dr, scale(r, a.signum()), scale(r, b.signum()))
 }
 
 /// L_n for one query: (1 - n_q' . n_q) exp(-rho |f(q)|); returns (value, d/df, d/dn_q, d/dn_q').
@@ -87,6 +93,8 @@ pub struct LossWeights {
     pub lambda_n: f64,
     /// rho.
     pub rho: f64,
+    /// Weight of the raw points' mean |f(p)| ([`raw_distance_term`]; 0 leaves it out).
+    pub raw_distance: f64,
 }
 
 /// One query of a batch, as seen by the loss.
@@ -104,8 +112,8 @@ pub struct QueryRow<'a> {
     pub g_proj: V3,
     /// The nearest raw point p_q of q.
     pub p_near: V3,
-    /// The (constant) unit normal of the field at p_q.
-    pub n_near: V3,
+    /// grad f(p_q), whose direction is the field's normal n_p in L_d.
+    pub g_near: V3,
     /// H_j(q) = q - mean of the K_j nearest raw points, for every scale j.
     pub targets: &'a [V3],
 }
@@ -121,6 +129,8 @@ pub struct QueryGrad {
     pub f_proj: f64,
     /// d L / d grad f(q').
     pub g_proj: V3,
+    /// d L / d grad f(p_q) (used when the step differentiates through n_p).
+    pub g_near: V3,
 }
 
 /// The projection q' = q - f(q) n_q used by the loss (and to build the second pass).
@@ -140,10 +150,11 @@ pub fn query_loss(row: &QueryRow<'_>, w: &LossWeights) -> (LossTerms, QueryGrad)
     let (sd_q, dsd_q) = sd_term(row.f, 1.0);
     let (sd_p, dsd_p) = sd_term(row.f_proj, w.sd_projected);
     let (v, dv_f, dv_nbar) = v_term(row.f, nbar, row.targets);
-    let (d, dd_qproj, dd_nproj) = d_term(q_proj, row.p_near, row.n_near, n_proj);
+    let (d, dd_qproj, dd_nnear, dd_nproj) = d_term(q_proj, row.p_near, normalize(row.g_near), n_proj);
     let (nl, dn_f, dn_n, dn_nproj) = n_term(row.f, n, n_proj, w.rho);
 
-    let terms = LossTerms { sd: sd_q + sd_p, v, d, n: nl, total: sd_q + sd_p + v + w.lambda_d * d + w.lambda_n * nl };
+    let total = sd_q + sd_p + v + w.lambda_d * d + w.lambda_n * nl;
+    let terms = LossTerms { sd: sd_q + sd_p, v, d, n: nl, raw_distance: 0.0, total };
 
     // f(q') depends on the weights directly and through q'; grad_x f(q') is constant in x
     // (the Hessian of a ReLU network vanishes), so q' receives dL/df(q') * grad f(q').
@@ -159,13 +170,14 @@ pub fn query_loss(row: &QueryRow<'_>, w: &LossWeights) -> (LossTerms, QueryGrad)
         g: normalize_backward(row.g, dn),
         f_proj: df_proj,
         g_proj: normalize_backward(row.g_proj, dn_proj_total),
+        g_near: normalize_backward(row.g_near, scale(dd_nnear, w.lambda_d)),
     };
     (terms, grad)
 }
 
 /// The batch loss: the mean over the `queries` rows given by `row(i)` of [`query_loss`]
-/// plus the mean of f(p)^2 over raw points. Fills the per-row derivatives (already divided
-/// by the batch sizes); `terms` is scratch reused between steps. The sum runs in row order,
+/// plus the mean of f(p)^2 (and, weighted, |f(p)|) over raw points. Fills the per-row
+/// derivatives (already divided by the batch sizes); `terms` is scratch reused between steps. The sum runs in row order,
 /// so the result does not depend on the thread count's scheduling.
 pub fn step_loss<'a>(
     queries: usize,
@@ -184,7 +196,13 @@ pub fn step_loss<'a>(
         .with_min_len(256)
         .map(|(i, out)| {
             let (t, g) = query_loss(&row(i), w);
-            *out = QueryGrad { f: g.f * inv_q, g: scale(g.g, inv_q), f_proj: g.f_proj * inv_q, g_proj: scale(g.g_proj, inv_q) };
+            *out = QueryGrad {
+                f: g.f * inv_q,
+                g: scale(g.g, inv_q),
+                f_proj: g.f_proj * inv_q,
+                g_proj: scale(g.g_proj, inv_q),
+                g_near: scale(g.g_near, inv_q),
+            };
             t
         })
         .collect_into_vec(terms);
@@ -195,32 +213,59 @@ pub fn step_loss<'a>(
         total.d += t.d;
         total.n += t.n;
     }
-    let mut sd_raw = 0.0;
+    let (mut sd_raw, mut distance_raw) = (0.0, 0.0);
     for (f, d) in f_raw.iter().zip(df_raw.iter_mut()) {
         let (v, dv) = sd_term(*f as f64, 1.0);
+        let (dist, ddist) = raw_distance_term(*f as f64);
         sd_raw += v;
-        *d = (dv * inv_p) as f32;
+        distance_raw += dist;
+        *d = ((dv + w.raw_distance * ddist) * inv_p) as f32;
     }
     let mean = LossTerms {
         sd: total.sd * inv_q + sd_raw * inv_p,
         v: total.v * inv_q,
         d: total.d * inv_q,
         n: total.n * inv_q,
+        raw_distance: distance_raw * inv_p,
         total: 0.0,
     };
-    LossTerms { total: mean.sd + mean.v + w.lambda_d * mean.d + w.lambda_n * mean.n, ..mean }
+    let total = mean.sd + mean.v + w.lambda_d * mean.d + w.lambda_n * mean.n + w.raw_distance * mean.raw_distance;
+    LossTerms { total, ..mean }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    const W: LossWeights = LossWeights { sd_projected: 10.0, lambda_d: 0.3, lambda_n: 0.01, rho: 60.0 };
+    const W: LossWeights = LossWeights { sd_projected: 10.0, lambda_d: 0.3, lambda_n: 0.01, rho: 60.0, raw_distance: 0.1 };
 
     #[test]
     fn sd_term_hand_case() {
         assert_eq!(sd_term(0.5, 10.0), (2.5, 10.0));
         assert_eq!(sd_term(-0.25, 1.0), (0.0625, -0.5));
+    }
+
+    #[test]
+    fn raw_distance_term_hand_case() {
+        assert_eq!(raw_distance_term(-0.25), (0.25, -1.0));
+        assert_eq!(raw_distance_term(0.5), (0.5, 1.0));
+    }
+
+    /// The batch loss adds the raw points' f(p)^2 and weighted |f(p)| to the query rows'
+    /// mean, and their derivatives are those two terms' over the batch size.
+    #[test]
+    fn step_loss_raw_points_hand_case() {
+        let targets = [[0.0, 0.0, 0.1]];
+        let row = QueryRow { q: [0.0; 3], f: 0.1, g: [0.0, 0.0, 1.0], f_proj: 0.0, g_proj: [0.0, 0.0, 1.0], p_near: [0.0; 3], g_near: G_NEAR, targets: &targets };
+        let (one, _) = query_loss(&row, &W);
+        let mut grads = [QueryGrad::default(); 1];
+        let mut df_raw = [0.0f32; 2];
+        let terms = step_loss(1, |_| row, &[0.5, -0.25], &W, &mut grads, &mut df_raw, &mut Vec::new());
+        // raw sd: (0.25 + 0.0625) / 2; raw distance: (0.5 + 0.25) / 2
+        assert!((terms.sd - one.sd - 0.15625).abs() < 1e-12 && (terms.raw_distance - 0.375).abs() < 1e-12);
+        assert!((terms.total - one.total - (0.15625 + 0.1 * 0.375)).abs() < 1e-12);
+        // d/df: (2 f + 0.1 sign f) / 2
+        assert!((df_raw[0] - 0.55).abs() < 1e-6 && (df_raw[1] + 0.3).abs() < 1e-6, "{df_raw:?}");
     }
 
     #[test]
@@ -237,12 +282,13 @@ mod tests {
     #[test]
     fn d_term_hand_case() {
         // r = (3, 4, 0): |r| = 5, r.n_p with n_p = x: 3, r.n' with n' = -y: -4
-        let (d, dr, dn) = d_term([4.0, 5.0, 1.0], [1.0, 1.0, 1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]);
+        let (d, dr, dn_p, dn) = d_term([4.0, 5.0, 1.0], [1.0, 1.0, 1.0], [1.0, 0.0, 0.0], [0.0, -1.0, 0.0]);
         assert!((d - 12.0).abs() < 1e-9);
         let want = [0.6 + 1.0, 0.8 + 1.0, 0.0];
         for k in 0..3 {
             assert!((dr[k] - want[k]).abs() < 1e-9);
         }
+        assert_eq!(dn_p, [3.0, 4.0, 0.0]);
         assert_eq!(dn, [-3.0, -4.0, -0.0]);
     }
 
@@ -257,12 +303,15 @@ mod tests {
         assert_eq!(n_term(-0.3, [0.0, 0.0, 1.0], [0.0, 0.0, 1.0], 60.0).0, 0.0);
     }
 
+    /// grad f at the query's nearest raw point in the derivative tests.
+    const G_NEAR: V3 = [0.3, 0.9, -0.1];
+
     /// Total loss of one query where f(q') follows a field that is linear near q'
     /// (f(x) = c + g_proj . x, exactly what a ReLU network is locally), so moving q' by
     /// changing f(q) or grad f(q) changes f(q') as the real network would.
     fn row_value(q: V3, f: f64, g: V3, c: f64, g_proj: V3, targets: &[V3]) -> f64 {
         let f_proj = c + dot(g_proj, project(q, f, g));
-        let row = QueryRow { q, f, g, f_proj, g_proj, p_near: [0.1, -0.2, 0.05], n_near: normalize([0.3, 0.9, -0.1]), targets };
+        let row = QueryRow { q, f, g, f_proj, g_proj, p_near: [0.1, -0.2, 0.05], g_near: G_NEAR, targets };
         query_loss(&row, &W).0.total
     }
 
@@ -273,7 +322,7 @@ mod tests {
         let (q, f, g, gp) = ([0.2, 0.1, -0.3], 0.004, [0.3, -0.8, 0.5], [0.2, -0.9, 0.45]);
         let c = -0.002 - dot(gp, project(q, f, g));
         let f_proj = c + dot(gp, project(q, f, g));
-        let row = QueryRow { q, f, g, f_proj, g_proj: gp, p_near: [0.1, -0.2, 0.05], n_near: normalize([0.3, 0.9, -0.1]), targets: &targets };
+        let row = QueryRow { q, f, g, f_proj, g_proj: gp, p_near: [0.1, -0.2, 0.05], g_near: G_NEAR, targets: &targets };
         let (_, grad) = query_loss(&row, &W);
         let h = 1e-7;
         let close = |got: f64, want: f64| (got - want).abs() < 1e-5 * (1.0 + want.abs());
@@ -298,6 +347,13 @@ mod tests {
             };
             let want = fd(value(gpl), value(gmi));
             assert!(close(grad.g_proj[k], want), "g'[{k}] {} vs {}", grad.g_proj[k], want);
+            // grad f(p_q) only enters through its direction n_p in L_d
+            let (mut gpl, mut gmi) = (G_NEAR, G_NEAR);
+            gpl[k] += h;
+            gmi[k] -= h;
+            let value = |gn: V3| query_loss(&QueryRow { g_near: gn, ..row }, &W).0.total;
+            let want = fd(value(gpl), value(gmi));
+            assert!(close(grad.g_near[k], want), "g_near[{k}] {} vs {}", grad.g_near[k], want);
         }
     }
 }

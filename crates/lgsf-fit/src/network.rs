@@ -243,8 +243,10 @@ impl Mlp {
         }
     }
 
-    /// Reverse of the spatial-gradient pass for sum_i dg_i . g(x_i), bottom up.
-    fn backward_gradient(&self, ws: &mut Workspace, dg: &[f32], grad: &mut [f32]) {
+    /// Reverse of the spatial-gradient pass for sum_i dg_i . g(x_i), bottom up: the whole
+    /// weight gradient of a loss of g alone (g does not depend on the biases except through
+    /// the ReLU masks, which are piecewise constant).
+    pub(crate) fn backward_gradient(&self, ws: &mut Workspace, dg: &[f32], grad: &mut [f32]) {
         let m = ws.rows;
         let hidden = self.arch.hidden;
         let Workspace { acts, dgrad, scratch, .. } = ws;

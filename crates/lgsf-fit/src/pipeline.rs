@@ -193,7 +193,7 @@ fn fit_field(input: FitInput, config: &FitConfig, stages: &mut Stages<'_>, cance
 }
 
 fn add_terms(a: LossTerms, b: LossTerms, w: f64) -> LossTerms {
-    LossTerms { sd: a.sd + w * b.sd, v: a.v + w * b.v, d: a.d + w * b.d, n: a.n + w * b.n, total: a.total + w * b.total }
+    LossTerms { sd: a.sd + w * b.sd, v: a.v + w * b.v, d: a.d + w * b.d, n: a.n + w * b.n, raw_distance: a.raw_distance + w * b.raw_distance, total: a.total + w * b.total }
 }
 
 /// The field samples at `targets` and their Eq.-12 normals (inward) from `field`.

@@ -2,7 +2,7 @@
 //! forward pass written from the documented parameter layout, spatial gradients by central
 //! differences of it, and weight gradients by central differences of whole losses.
 
-use crate::losses::{project, query_loss, sd_term, LossWeights, QueryRow, V3};
+use crate::losses::{project, query_loss, raw_distance_term, sd_term, LossWeights, QueryRow, V3};
 use crate::network::{Architecture, Mlp, Workspace};
 use crate::train::{Trainer, TrainingSet};
 use crate::{FitConfig, Preset};
@@ -123,18 +123,30 @@ fn weight_gradient_of_a_gradient_dependent_loss_matches_finite_differences() {
     }
 }
 
-/// The whole LGSF step (two passes, projection, four terms) against central differences of
-/// the same loss evaluated with the reference network; the nearest-point normals are the
-/// step's constants, as in the engine.
+/// The whole LGSF step (two passes, projection, four terms and the raw-point distance)
+/// against central differences of the same loss evaluated with the reference network; the
+/// nearest-point normals are the step's constants, as in the engine's default.
 #[test]
 fn training_step_gradient_matches_finite_differences() {
+    check_training_step_gradient(false);
+}
+
+/// The same with L_d differentiated through the nearest-point normals.
+#[test]
+fn training_step_gradient_through_near_normals_matches_finite_differences() {
+    check_training_step_gradient(true);
+}
+
+fn check_training_step_gradient(near_normal_gradient: bool) {
     let mut config = FitConfig::preset(Preset::Tiny);
+    config.near_normal_gradient = near_normal_gradient;
     config.hidden_layers = 3;
     config.hidden_width = 12;
     config.skip_layer = 2;
     config.queries_per_step = 24;
     config.points_per_step = 10;
     config.lambda_d = 0.3;
+    config.raw_distance_weight = 0.2;
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let points = random_points(60, &mut rng);
     let queries: Vec<[f32; 3]> = points.iter().map(|p| p.map(|v| v + rng.gen_range(-0.02f32..0.02))).collect();
@@ -158,10 +170,10 @@ fn training_step_gradient_matches_finite_differences() {
     let bq = config.queries_per_step;
     let batch = trainer.batch.clone();
     let near = trainer.near.clone();
-    let near_normals = trainer.near_normals.clone();
+    let near_grads = trainer.near_grads.clone();
     let targets = trainer.targets.clone();
     let nscales = targets.len() / bq;
-    let weights = LossWeights { sd_projected: 10.0, lambda_d: 0.3, lambda_n: 0.01, rho: 60.0 };
+    let weights = LossWeights { sd_projected: 10.0, lambda_d: 0.3, lambda_n: 0.01, rho: 60.0, raw_distance: 0.2 };
     let loss = |params: &[f64]| -> f64 {
         let mut total = 0.0;
         for r in 0..bq {
@@ -175,13 +187,14 @@ fn training_step_gradient_matches_finite_differences() {
                 f_proj: reference_f(arch, params, qp),
                 g_proj: reference_g(arch, params, qp),
                 p_near: near[r].map(|v| v as f64),
-                n_near: near_normals[r],
+                g_near: if near_normal_gradient { reference_g(arch, params, near[r].map(|v| v as f64)) } else { near_grads[r] },
                 targets: &targets[r * nscales..(r + 1) * nscales],
             };
             total += query_loss(&row, &weights).0.total / bq as f64;
         }
         let raw = &batch[bq..];
-        total + raw.iter().map(|p| sd_term(reference_f(arch, params, p.map(|v| v as f64)), 1.0).0).sum::<f64>() / raw.len() as f64
+        let raw_term = |f: f64| sd_term(f, 1.0).0 + weights.raw_distance * raw_distance_term(f).0;
+        total + raw.iter().map(|p| raw_term(reference_f(arch, params, p.map(|v| v as f64)))).sum::<f64>() / raw.len() as f64
     };
     let base: Vec<f64> = trainer.net.params.iter().map(|&v| v as f64).collect();
     assert!((loss(&base) - terms.total).abs() < 1e-4 * (1.0 + terms.total), "loss {} vs {}", loss(&base), terms.total);

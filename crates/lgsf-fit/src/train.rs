@@ -87,12 +87,15 @@ pub struct Trainer {
     queries_per_step: usize,
     points_per_step: usize,
     first: Workspace,
+    /// The nearest raw points' pass, kept for its backward when the step differentiates
+    /// through n_p (`FitConfig::near_normal_gradient`); otherwise `second` evaluates them.
+    near_pass: Option<Workspace>,
     second: Workspace,
     pub(crate) grad: Vec<f32>,
     pub(crate) batch: Vec<[f32; 3]>,
     query_idx: Vec<usize>,
     pub(crate) near: Vec<[f32; 3]>,
-    pub(crate) near_normals: Vec<V3>,
+
     pub(crate) targets: Vec<V3>,
     query_grads: Vec<QueryGrad>,
     df_raw: Vec<f32>,
@@ -100,6 +103,8 @@ pub struct Trainer {
     dg: Vec<f32>,
     df2: Vec<f32>,
     dg2: Vec<f32>,
+    pub(crate) near_grads: Vec<V3>,
+    dg_near: Vec<f32>,
     projected: Vec<[f32; 3]>,
     row_terms: Vec<LossTerms>,
 }
@@ -120,13 +125,14 @@ impl Trainer {
                 lambda_d: config.lambda_d as f64,
                 lambda_n: config.lambda_n as f64,
                 rho: config.rho as f64,
+                raw_distance: config.raw_distance_weight as f64,
             },
             first: Workspace::new(arch, bq + bp),
+            near_pass: config.near_normal_gradient.then(|| Workspace::new(arch, bq)),
             second: Workspace::new(arch, bq),
             batch: Vec::with_capacity(bq + bp),
             query_idx: Vec::with_capacity(bq),
             near: Vec::with_capacity(bq),
-            near_normals: vec![[0.0; 3]; bq],
             targets: vec![[0.0; 3]; bq * scales.len()],
             query_grads: vec![QueryGrad::default(); bq],
             df_raw: vec![0.0; bp],
@@ -134,6 +140,8 @@ impl Trainer {
             dg: vec![0.0; 3 * (bq + bp)],
             df2: vec![0.0; bq],
             dg2: vec![0.0; 3 * bq],
+            near_grads: vec![[0.0; 3]; bq],
+            dg_near: vec![0.0; 3 * bq],
             projected: Vec::with_capacity(bq),
             row_terms: Vec::with_capacity(bq),
             scales,
@@ -196,11 +204,12 @@ impl Trainer {
         // pass 1: f, grad f at the queries and the raw points
         self.first.load(&self.batch);
         self.net.forward(&mut self.first, true);
-        // the field's normal at each query's nearest raw point, a constant of this step
-        self.second.load(&self.near);
-        self.net.forward(&mut self.second, true);
-        for (n, g) in self.near_normals.iter_mut().zip(self.second.g().chunks(3)) {
-            *n = crate::losses::normalize([g[0] as f64, g[1] as f64, g[2] as f64]);
+        // grad f at each query's nearest raw point: its direction is n_p in L_d
+        let near_ws = self.near_pass.as_mut().unwrap_or(&mut self.second);
+        near_ws.load(&self.near);
+        self.net.forward(near_ws, true);
+        for (n, g) in self.near_grads.iter_mut().zip(near_ws.g().chunks(3)) {
+            *n = [g[0] as f64, g[1] as f64, g[2] as f64];
         }
         // pass 2: f, grad f at the projections q'
         let (f1, g1) = (self.first.f(), self.first.g());
@@ -211,7 +220,7 @@ impl Trainer {
         self.net.forward(&mut self.second, true);
 
         let (f2, g2) = (self.second.f(), self.second.g());
-        let (batch, near, near_normals, targets) = (&self.batch, &self.near, &self.near_normals, &self.targets);
+        let (batch, near, near_grads, targets) = (&self.batch, &self.near, &self.near_grads, &self.targets);
         let row = |r: usize| QueryRow {
             q: batch[r].map(f64::from),
             f: f1[r] as f64,
@@ -219,7 +228,7 @@ impl Trainer {
             f_proj: f2[r] as f64,
             g_proj: v3(g2, r),
             p_near: near[r].map(f64::from),
-            n_near: near_normals[r],
+            g_near: near_grads[r],
             targets: &targets[r * nscales..(r + 1) * nscales],
         };
         let terms = step_loss(bq, row, &f1[bq..bq + bp], &self.weights, &mut self.query_grads, &mut self.df_raw, &mut self.row_terms);
@@ -229,6 +238,7 @@ impl Trainer {
             for c in 0..3 {
                 self.dg[3 * r + c] = qg.g[c] as f32;
                 self.dg2[3 * r + c] = qg.g_proj[c] as f32;
+                self.dg_near[3 * r + c] = qg.g_near[c] as f32;
             }
         }
         self.df[bq..].copy_from_slice(&self.df_raw);
@@ -237,6 +247,9 @@ impl Trainer {
         self.grad.fill(0.0);
         self.net.backward(&mut self.second, &self.df2, &self.dg2, &mut self.grad);
         self.net.backward(&mut self.first, &self.df, &self.dg, &mut self.grad);
+        if let Some(near_ws) = self.near_pass.as_mut() {
+            self.net.backward_gradient(near_ws, &self.dg_near, &mut self.grad);
+        }
         terms
     }
 }
