@@ -95,7 +95,6 @@ pub struct Trainer {
     pub(crate) batch: Vec<[f32; 3]>,
     query_idx: Vec<usize>,
     pub(crate) near: Vec<[f32; 3]>,
-
     pub(crate) targets: Vec<V3>,
     query_grads: Vec<QueryGrad>,
     df_raw: Vec<f32>,
@@ -204,16 +203,16 @@ impl Trainer {
         // pass 1: f, grad f at the queries and the raw points
         self.first.load(&self.batch);
         self.net.forward(&mut self.first, true);
+        let v3 = |g: &[f32], r: usize| [g[3 * r] as f64, g[3 * r + 1] as f64, g[3 * r + 2] as f64];
         // grad f at each query's nearest raw point: its direction is n_p in L_d
         let near_ws = self.near_pass.as_mut().unwrap_or(&mut self.second);
         near_ws.load(&self.near);
         self.net.forward(near_ws, true);
-        for (n, g) in self.near_grads.iter_mut().zip(near_ws.g().chunks(3)) {
-            *n = [g[0] as f64, g[1] as f64, g[2] as f64];
+        for (r, n) in self.near_grads.iter_mut().enumerate() {
+            *n = v3(near_ws.g(), r);
         }
         // pass 2: f, grad f at the projections q'
         let (f1, g1) = (self.first.f(), self.first.g());
-        let v3 = |g: &[f32], r: usize| [g[3 * r] as f64, g[3 * r + 1] as f64, g[3 * r + 2] as f64];
         self.projected.clear();
         self.projected.extend((0..bq).map(|r| project(self.batch[r].map(f64::from), f1[r] as f64, v3(g1, r)).map(|v| v as f32)));
         self.second.load(&self.projected);
