@@ -199,6 +199,12 @@ paths:
       tags: [jobs]
       operationId: getResult
       summary: Download a result file.
+      description: >-
+        normals.ply is the input cloud (binary PLY, input order and coordinates, every input
+        vertex property) with outward unit normals nx ny nz and a float vertex property
+        confidence in [0, 1]: the agreement of the cloud's visibility with each normal's sign
+        (0.5 no evidence, towards 1 confirmed, towards 0 contradicted). summary.json records
+        orientation_flipped (normals the visibility check flipped) and mean_confidence.
       responses:
         '200':
           description: The file.

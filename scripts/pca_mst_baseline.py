@@ -7,7 +7,7 @@
 For every cloud: estimate_normals(KDTreeSearchParamKNN(knn)), then
 orient_normals_consistent_tangent_plane(mst); RMSE in degrees over all points, unoriented
 arccos|n.g| and oriented arccos(n.g) with the whole-shape flip rule (flip when fewer than 50%
-of points are within 90 degrees). Prints one JSON line per cloud, then the mean per variant.
+of points are within 90 degrees), and the share of points within 90 degrees after that rule. Prints one JSON line per cloud, then the mean per variant.
 """
 import argparse
 import json
@@ -35,7 +35,7 @@ def rmse(pred, gt):
         cos = -cos
     unoriented = np.degrees(np.arccos(np.clip(np.abs(cos), -1, 1)))
     oriented = np.degrees(np.arccos(np.clip(cos, -1, 1)))
-    return float(np.sqrt(np.mean(unoriented ** 2))), float(np.sqrt(np.mean(oriented ** 2)))
+    return float(np.sqrt(np.mean(unoriented ** 2))), float(np.sqrt(np.mean(oriented ** 2))), float(100 * np.mean(cos > 0))
 
 
 def main():
@@ -55,11 +55,13 @@ def main():
         pcd.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(args.knn))
         pcd.orient_normals_consistent_tangent_plane(args.mst)
         secs = time.time() - t0
-        u, o = rmse(np.asarray(pcd.normals), gt)
-        print(json.dumps({"name": name, "variant": variant(name), "rmse_unoriented": u, "rmse_oriented": o, "seconds": secs}), flush=True)
-        per.setdefault(variant(name), []).append((u, o))
+        u, o, within = rmse(np.asarray(pcd.normals), gt)
+        print(json.dumps({"name": name, "variant": variant(name), "rmse_unoriented": u, "rmse_oriented": o,
+                          "within_90": within, "seconds": secs}), flush=True)
+        per.setdefault(variant(name), []).append((u, o, within))
     for v, rows in per.items():
-        print(f"{v}: U {np.mean([r[0] for r in rows]):.2f} O {np.mean([r[1] for r in rows]):.2f} ({len(rows)} clouds)")
+        print(f"{v}: U {np.mean([r[0] for r in rows]):.2f} O {np.mean([r[1] for r in rows]):.2f} "
+              f"within 90 {np.mean([r[2] for r in rows]):.1f}% (worst {np.min([r[2] for r in rows]):.1f}%) ({len(rows)} clouds)")
 
 
 if __name__ == "__main__":

@@ -38,7 +38,14 @@ fn fit_writes_every_result_in_input_coordinates() {
     assert!(status.success());
     let normals = lgsf_io::read_point_cloud(&out.join("normals.ply")).unwrap();
     assert_eq!(normals.len(), 1500);
-    assert_eq!(normals.extra.len(), 1, "the color property is kept");
+    assert_eq!(normals.extra.len(), 2, "the color property is kept, the confidence added");
+    assert_eq!(normals.extra[0].name, "red");
+    let lgsf_io::PropertyValues::F32(confidence) = &normals.extra[1].values else { panic!("confidence is a float property") };
+    assert_eq!((normals.extra[1].name.as_str(), confidence.len()), ("confidence", 1500));
+    // a sphere is seen from every side: its outward normals are confirmed
+    assert!(confidence.iter().all(|c| (0.0..=1.0).contains(c)));
+    let trusted = confidence.iter().filter(|&&c| c > 0.75).count();
+    assert!(trusted >= 1450, "{trusted} of 1500 normals trusted");
     let n = normals.normals.as_ref().unwrap();
     let outward = normals.positions.iter().zip(n).filter(|(p, n)| (p[0] - 3.0) * n[0] as f64 + (p[1] - 4.0) * n[1] as f64 + (p[2] - 5.0) * n[2] as f64 > 0.0).count();
     assert!(outward >= 1490, "{outward} of 1500 normals point outward");
@@ -52,6 +59,10 @@ fn fit_writes_every_result_in_input_coordinates() {
     assert_eq!(summary["input_points"], 1500);
     assert_eq!(summary["config"]["max_iter"], 150);
     assert!(summary["stage_seconds"].as_array().unwrap().len() >= 4);
+    assert_eq!(summary["orientation_flipped"], 0, "the tiny preset only rates the signs");
+    let mean = summary["mean_confidence"].as_f64().unwrap();
+    let expected = confidence.iter().map(|&c| f64::from(c)).sum::<f64>() / 1500.0;
+    assert!((mean - expected).abs() < 1e-6, "{mean} vs {expected}");
 }
 
 #[test]

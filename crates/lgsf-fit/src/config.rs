@@ -7,12 +7,13 @@ use serde::{Deserialize, Serialize};
 const MAX_DENOISE_ROUNDS: usize = 10;
 
 /// The fields the noisy profile replaces, with their `noisy_*` counterparts.
-const NOISY_COUNTERPARTS: [(&str, &str); 5] = [
+const NOISY_COUNTERPARTS: [(&str, &str); 6] = [
     ("max_iter", "noisy_max_iter"),
     ("knn_k", "noisy_knn_k"),
     ("kappa", "noisy_kappa"),
     ("theta_deg", "noisy_theta_deg"),
     ("denoise_rounds", "noisy_denoise_rounds"),
+    ("orient_by_visibility", "noisy_orient_by_visibility"),
 ];
 
 /// What a fit produces beyond the fitted field.
@@ -136,8 +137,21 @@ pub struct FitConfig {
     /// `denoise_rounds` for a noisy cloud: one refit on the projected points roughly halves
     /// what is left of 2-3% noise (BENCHMARKS.md, "Denoising").
     pub noisy_denoise_rounds: usize,
+    /// `orient_by_visibility` for a noisy cloud.
+    pub noisy_orient_by_visibility: bool,
     /// Refits on the denoised cloud after the first projection (at most 10).
     pub denoise_rounds: usize,
+    /// Flip the normals whose sign the cloud's visibility contradicts: each point is looked
+    /// at from `orientation_views` directions through a depth buffer of the cloud, and a
+    /// normal is flipped when the evidence pooled over its 16 nearest points says it faces
+    /// away from the views that see it (ratio below `-orientation_threshold`). Either way every
+    /// point gets a `confidence` in its sign from the same evidence (BENCHMARKS.md,
+    /// "Orientation on thin parts").
+    pub orient_by_visibility: bool,
+    /// View directions of the visibility check (8 to 1024).
+    pub orientation_views: usize,
+    /// Pooled evidence ratio (0 to 1) past which a normal is flipped.
+    pub orientation_threshold: f64,
     /// Marching-cubes cells along the longest side of the padded bounding box.
     pub mesh_resolution: usize,
     /// Padding of the normalized bounding box for meshing (paper: 0.05).
@@ -195,7 +209,11 @@ impl FitConfig {
             noisy_kappa: 8,
             noisy_theta_deg: 15.0,
             noisy_denoise_rounds: 0,
+            noisy_orient_by_visibility: false,
             denoise_rounds: 0,
+            orient_by_visibility: false,
+            orientation_views: 64,
+            orientation_threshold: 0.3,
             mesh_resolution: 256,
             mesh_padding: 0.05,
             mesh_obj: false,
@@ -230,6 +248,11 @@ impl FitConfig {
             noisy_kappa: 64,
             noisy_theta_deg: 45.0,
             noisy_denoise_rounds: 1,
+            // A noisy cloud's field can lose the inside of its thin parts and point whole
+            // regions inward; their signs are checked against the cloud's visibility
+            // (BENCHMARKS.md, "Orientation on thin parts"). Clean and low-noise clouds keep
+            // the field's signs, which are right there.
+            noisy_orient_by_visibility: true,
             ..ours.clone()
         };
         match preset {
@@ -260,8 +283,9 @@ impl FitConfig {
     /// Resolves API/CLI parameters: `{"preset": "fast", "tasks": [...], <any field>: value}`.
     /// Starts from the preset (default: `default`), applies every other key as a field
     /// override, rejects unknown keys and invalid values. A field the noisy profile replaces
-    /// (`max_iter`, `knn_k`, `kappa`, `theta_deg`, `denoise_rounds`), given without its
-    /// `noisy_*` counterpart, sets both: an explicit value is meant for every cloud.
+    /// (`max_iter`, `knn_k`, `kappa`, `theta_deg`, `denoise_rounds`, `orient_by_visibility`),
+    /// given without its `noisy_*` counterpart, sets both: an explicit value is meant for
+    /// every cloud.
     pub fn from_params(params: &serde_json::Value) -> Result<Self, ConfigError> {
         let obj = match params {
             serde_json::Value::Null => return Ok(Self::default()),
@@ -342,6 +366,9 @@ impl FitConfig {
         if self.denoise_rounds > MAX_DENOISE_ROUNDS || self.noisy_denoise_rounds > MAX_DENOISE_ROUNDS {
             return fail(&format!("denoise_rounds and noisy_denoise_rounds must be at most {MAX_DENOISE_ROUNDS}"));
         }
+        if !(8..=1024).contains(&self.orientation_views) || !(0.0..=1.0).contains(&self.orientation_threshold) {
+            return fail("orientation_views must be in 8..=1024 and orientation_threshold in [0, 1]");
+        }
         if self.progress_every < 1 {
             return fail("progress_every must be at least 1");
         }
@@ -358,9 +385,9 @@ impl FitConfig {
     }
 
     /// The configuration a cloud with noise ratio `noise` is fitted with: `self`, or with the
-    /// `noisy_*` values in place of `max_iter`, `knn_k`, `kappa`, `theta_deg` and
-    /// `denoise_rounds` (and `warm_up` scaled to keep its share of the steps) when
-    /// [`FitConfig::is_noisy`].
+    /// `noisy_*` values in place of `max_iter`, `knn_k`, `kappa`, `theta_deg`,
+    /// `denoise_rounds` and `orient_by_visibility` (and `warm_up` scaled to keep its share of
+    /// the steps) when [`FitConfig::is_noisy`].
     pub fn adapted_to_noise(&self, noise: f64) -> Self {
         if !self.is_noisy(noise) {
             return self.clone();
@@ -374,6 +401,7 @@ impl FitConfig {
             kappa: self.noisy_kappa,
             theta_deg: self.noisy_theta_deg,
             denoise_rounds: self.noisy_denoise_rounds,
+            orient_by_visibility: self.noisy_orient_by_visibility,
             ..self.clone()
         }
     }
@@ -446,5 +474,17 @@ mod tests {
         assert!(FitConfig::from_params(&serde_json::json!({"noisy_threshold": 1.5})).is_err());
         assert!(FitConfig::from_params(&serde_json::json!({"noisy_denoise_rounds": 11})).is_err());
         assert!(FitConfig::from_params(&serde_json::json!({"denoise_rounds": 10})).is_ok());
+    }
+
+    #[test]
+    fn visibility_check_settings() {
+        let off = FitConfig::from_params(&serde_json::json!({"orient_by_visibility": false})).unwrap();
+        assert!(!off.adapted_to_noise(1.0).orient_by_visibility, "an explicit value reaches noisy clouds too");
+        let on = FitConfig::from_params(&serde_json::json!({"orient_by_visibility": true})).unwrap();
+        assert!(on.orient_by_visibility && on.adapted_to_noise(0.0).orient_by_visibility);
+        assert!(!FitConfig::paper().adapted_to_noise(1.0).orient_by_visibility, "the paper's method is unchanged");
+        assert!(FitConfig::from_params(&serde_json::json!({"orientation_views": 4})).is_err());
+        assert!(FitConfig::from_params(&serde_json::json!({"orientation_threshold": 1.5})).is_err());
+        assert!(FitConfig::from_params(&serde_json::json!({"orientation_threshold": -0.1})).is_err());
     }
 }

@@ -13,6 +13,7 @@ pub mod bench;
 mod inference;
 pub mod losses;
 pub mod network;
+mod orientation;
 mod pipeline;
 mod progress;
 pub mod train;
@@ -47,6 +48,9 @@ pub enum FitError {
 pub struct FitOutput {
     /// Outward unit normals, one per input point.
     pub normals: Vec<[f32; 3]>,
+    /// Confidence in the sign of each normal, in [0, 1] (0.5: no evidence either way; see
+    /// `FitConfig::orient_by_visibility`), one per input point.
+    pub confidence: Vec<f32>,
     /// The input cloud projected onto the fitted surface, with normals (task `denoise`).
     pub denoised: Option<PointCloud>,
     /// The zero level set (task `mesh`).
@@ -69,6 +73,10 @@ pub struct FitSummary {
     pub noise_ratio: f64,
     /// Whether the noisy profile was applied (`FitConfig::noise_adaptive`).
     pub noisy_profile: bool,
+    /// Normals whose sign the visibility check flipped (`FitConfig::orient_by_visibility`).
+    pub orientation_flipped: usize,
+    /// Mean of the per-point confidence in the normals' signs (`normals.ply`'s `confidence`).
+    pub mean_confidence: f64,
     /// The configuration used (after the noisy profile, if applied).
     pub config: FitConfig,
     /// Seconds per stage, in order.
@@ -113,6 +121,10 @@ pub fn fit(
     pool.install(|| pipeline::run(cloud, config, progress, cancel))
 }
 
+/// Name of the `normals.ply` vertex property that holds [`FitOutput::confidence`] (an input
+/// property of that name is replaced).
+pub const CONFIDENCE_PROPERTY: &str = "confidence";
+
 /// One file a fit wrote into its output directory.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct Artifact {
@@ -123,8 +135,9 @@ pub struct Artifact {
 }
 
 /// Writes the results of a fit into `dir` (created if missing): `normals.ply` (the input
-/// cloud with its other properties and the fitted normals), `denoised.ply`, `mesh.ply`
-/// (+ `mesh.obj` when `config.mesh_obj`) for the requested tasks, and `summary.json`.
+/// cloud with its other properties, the fitted normals and their `confidence`),
+/// `denoised.ply`, `mesh.ply` (+ `mesh.obj` when `config.mesh_obj`) for the requested tasks,
+/// and `summary.json`.
 /// Each file is written to a temporary name, fsynced and renamed into place.
 pub fn write_artifacts(input: &PointCloud, output: &FitOutput, dir: &std::path::Path) -> std::io::Result<Vec<Artifact>> {
     std::fs::create_dir_all(dir)?;
@@ -139,6 +152,11 @@ pub fn write_artifacts(input: &PointCloud, output: &FitOutput, dir: &std::path::
     if config.wants(Task::Normals) {
         let mut with_normals = input.clone();
         with_normals.normals = Some(output.normals.clone());
+        with_normals.extra.retain(|p| p.name != CONFIDENCE_PROPERTY);
+        with_normals.extra.push(lgsf_io::VertexProperty {
+            name: CONFIDENCE_PROPERTY.to_owned(),
+            values: lgsf_io::PropertyValues::F32(output.confidence.clone()),
+        });
         write("normals.ply", &|w| lgsf_io::write_point_cloud_ply(w, &with_normals, lgsf_io::PlyEncoding::BinaryLittleEndian))?;
     }
     if let Some(denoised) = &output.denoised {

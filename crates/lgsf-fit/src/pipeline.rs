@@ -3,6 +3,7 @@
 
 use crate::inference::{aggregate_normals, project_points, sample_field, Aggregation, FieldSample, EVAL_CHUNK};
 use crate::network::{Mlp, Workspace};
+use crate::orientation::{check_orientation, OrientationCheck, OrientationParams};
 use crate::train::{learning_rate, Trainer, TrainingSet};
 use crate::{CancelToken, FitConfig, FitError, FitOutput, FitSummary, LossTerms, Progress, ProgressFn, Stage, Task};
 use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, noise_ratio, GridSpec, Normalization, PointIndex, QuerySampling, NOISE_NEIGHBOURS, NOISE_SAMPLES};
@@ -71,14 +72,14 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, progress: ProgressFn<'
     let fit_points = field.points.len();
     let final_loss = field.final_loss;
 
-    let (own, inward) = stages.run(Stage::Inference, |st| {
+    let (own, inward, normals, orientation) = stages.run(Stage::Inference, |st| {
         st.report(Stage::Inference, 0, 1, None);
-        let result = infer(&field, &unit, config);
+        let (own, inward) = infer(&field, &unit, config);
+        let (normals, orientation) = oriented_outward(&unit, &inward, config);
         st.report(Stage::Inference, 1, 1, None);
-        Ok(result)
+        Ok((own, inward, normals, orientation))
     })?;
     check(cancel)?;
-    let normals: Vec<[f32; 3]> = inward.iter().map(|n| n.map(|v| -v)).collect();
 
     let denoised = if config.wants(Task::Denoise) {
         let rounds = config.denoise_rounds as u64 + 1;
@@ -90,7 +91,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, progress: ProgressFn<'
             let refit = fit_field(input, config, &mut stages, cancel, &mut rng)?;
             let (sample, n_in) = stages.run(Stage::Inference, |_| Ok(infer(&refit, &points, config)))?;
             points = project_points(&points, &sample.f, &n_in);
-            current_normals = n_in.iter().map(|n| n.map(|v| -v)).collect();
+            current_normals = stages.run(Stage::Inference, |_| Ok(oriented_outward(&points, &n_in, config).0))?;
             stages.report(Stage::Denoising, round + 1, rounds, None);
         }
         let mut out = cloud.clone();
@@ -113,8 +114,10 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, progress: ProgressFn<'
         None
     };
 
+    let mean_confidence = orientation.confidence.iter().map(|&c| f64::from(c)).sum::<f64>() / orientation.confidence.len().max(1) as f64;
     Ok(FitOutput {
         normals,
+        confidence: orientation.confidence,
         denoised,
         mesh,
         summary: FitSummary {
@@ -123,6 +126,8 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, progress: ProgressFn<'
             query_points,
             noise_ratio,
             noisy_profile: config.is_noisy(noise_ratio),
+            orientation_flipped: orientation.flipped,
+            mean_confidence,
             config: config.clone(),
             stage_seconds: stages.seconds,
             final_loss,
@@ -212,6 +217,19 @@ fn infer(field: &FittedField, targets: &[[f32; 3]], config: &FitConfig) -> (Fiel
     let params = Aggregation { kappa: config.kappa, theta: config.theta_deg.to_radians() };
     let normals = aggregate_normals(targets, &own, &support_points, &index, &support, params);
     (own, normals)
+}
+
+/// Outward normals from the field's inward ones at `points` (normalized), with their signs
+/// checked against the cloud's visibility (flipped where it contradicts them when
+/// `config.orient_by_visibility`) and rated.
+fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], config: &FitConfig) -> (Vec<[f32; 3]>, OrientationCheck) {
+    let mut normals: Vec<[f32; 3]> = inward.iter().map(|n| n.map(|v| -v)).collect();
+    let params = OrientationParams {
+        views: config.orientation_views,
+        flip_threshold: config.orient_by_visibility.then_some(config.orientation_threshold),
+    };
+    let check = check_orientation(points, &mut normals, &PointIndex::new(points), params);
+    (normals, check)
 }
 
 /// Marching over the cloud's normalized bounding box padded by `mesh_padding`, mapped back.

@@ -1,5 +1,6 @@
 //! Geometry for lgsf: bounding-box normalization, the kd-tree over point clouds, query-point
-//! sampling for fitting, the noise estimate that picks a fitting profile, zero-level-set
+//! sampling for fitting, the noise estimate that picks a fitting profile, visibility votes on
+//! normal signs, zero-level-set
 //! extraction (sparse marching tetrahedra), mesh topology and point-to-mesh distances, and the
 //! evaluation metrics (normal angle RMSE/PGP, Chamfer, point-to-mesh, F-score). It knows
 //! nothing about the network: a field is any callback that fills values for a batch of points.
@@ -16,6 +17,7 @@ pub mod metrics;
 pub mod noise;
 pub mod normalize;
 pub mod sampling;
+pub mod visibility;
 
 pub use knn::PointIndex;
 pub use marching::{extract_isosurface, GridSpec};
@@ -26,3 +28,4 @@ pub use metrics::{
 pub use noise::{noise_ratio, NOISE_NEIGHBOURS, NOISE_SAMPLES};
 pub use normalize::{bounding_box, Normalization};
 pub use sampling::{build_query_set, QuerySampling, QuerySet};
+pub use visibility::{sphere_directions, visibility_votes, VisibilityParams, VisibilityVotes};

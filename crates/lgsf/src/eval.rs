@@ -70,6 +70,12 @@ struct ShapeResult {
     flipped: Option<bool>,
     pgp10_unoriented: Option<f64>,
     pgp10_oriented: Option<f64>,
+    /// Percent of points within 90 degrees of the truth after the flip rule (not inward).
+    within_90: Option<f64>,
+    /// Normals flipped by the visibility check.
+    orientation_flipped: Option<usize>,
+    /// Mean confidence in the normals' signs.
+    mean_confidence: Option<f64>,
     chamfer_l1: Option<f64>,
     normal_consistency: Option<f64>,
     f_score: Option<f64>,
@@ -119,8 +125,9 @@ enum Job {
     Denoise { name: String, clean: PathBuf, mesh: PathBuf },
 }
 
-fn pgp10(table: &[(f64, f64)]) -> Option<f64> {
-    table.iter().find(|(t, _)| (*t - 10.0).abs() < 1e-9).map(|&(_, p)| p)
+/// The PGP value at `threshold` degrees.
+fn pgp_at(table: &[(f64, f64)], threshold: f64) -> Option<f64> {
+    table.iter().find(|(t, _)| (*t - threshold).abs() < 1e-9).map(|&(_, p)| p)
 }
 
 fn evaluate_normals(args: &EvalArgs, config: &FitConfig, name: &str) -> anyhow::Result<ShapeResult> {
@@ -144,8 +151,11 @@ fn evaluate_normals(args: &EvalArgs, config: &FitConfig, name: &str) -> anyhow::
         rmse_unoriented: Some(errors.rmse_unoriented),
         rmse_oriented: Some(errors.rmse_oriented),
         flipped: Some(errors.flipped),
-        pgp10_unoriented: pgp10(&errors.pgp_unoriented),
-        pgp10_oriented: pgp10(&errors.pgp_oriented),
+        pgp10_unoriented: pgp_at(&errors.pgp_unoriented, 10.0),
+        pgp10_oriented: pgp_at(&errors.pgp_oriented, 10.0),
+        within_90: pgp_at(&errors.pgp_oriented, 90.0),
+        orientation_flipped: Some(out.summary.orientation_flipped),
+        mean_confidence: Some(out.summary.mean_confidence),
         ..ShapeResult::default()
     };
     if let (Some(mesh_dir), Some(mesh)) = (&args.meshes, &out.mesh) {
@@ -310,6 +320,8 @@ struct Mean {
     rmse_oriented: f64,
     pgp10_unoriented: f64,
     pgp10_oriented: f64,
+    within_90: f64,
+    worst_within_90: f64,
     flipped_shapes: usize,
     seconds: f64,
     chamfer_l1: Option<f64>,
@@ -329,6 +341,8 @@ fn summarize(items: &[&ShapeResult]) -> Mean {
         rmse_oriented: mean_of(items, |r| r.rmse_oriented).unwrap_or(f64::NAN),
         pgp10_unoriented: mean_of(items, |r| r.pgp10_unoriented).unwrap_or(f64::NAN),
         pgp10_oriented: mean_of(items, |r| r.pgp10_oriented).unwrap_or(f64::NAN),
+        within_90: mean_of(items, |r| r.within_90).unwrap_or(f64::NAN),
+        worst_within_90: items.iter().filter_map(|r| r.within_90).reduce(f64::min).unwrap_or(f64::NAN),
         flipped_shapes: items.iter().filter(|r| r.flipped == Some(true)).count(),
         seconds: mean_of(items, |r| Some(r.seconds)).unwrap_or(f64::NAN),
         chamfer_l1: mean_of(items, |r| r.chamfer_l1),
@@ -361,22 +375,25 @@ fn write_reports(dir: &Path, config: &FitConfig, results: &[ShapeResult]) -> any
         md.push_str(" all |\n|---|");
         md.push_str(&"---|".repeat(cols.len() + 1));
         md.push('\n');
-        // (label, value, decimals)
-        type Row = (&'static str, fn(&Mean) -> f64, usize);
-        let rows: [Row; 6] = [
-            ("unoriented RMSE (deg)", |m| m.rmse_unoriented, 2),
-            ("oriented RMSE (deg)", |m| m.rmse_oriented, 2),
-            ("unoriented PGP(10) %", |m| m.pgp10_unoriented, 1),
-            ("oriented PGP(10) %", |m| m.pgp10_oriented, 1),
-            ("flipped shapes", |m| m.flipped_shapes as f64, 0),
-            ("seconds per cloud", |m| m.seconds, 1),
+        // (label, value, decimals, whether "all" is the minimum over variants instead of the mean)
+        type Row = (&'static str, fn(&Mean) -> f64, usize, bool);
+        let rows: [Row; 8] = [
+            ("unoriented RMSE (deg)", |m| m.rmse_unoriented, 2, false),
+            ("oriented RMSE (deg)", |m| m.rmse_oriented, 2, false),
+            ("unoriented PGP(10) %", |m| m.pgp10_unoriented, 1, false),
+            ("oriented PGP(10) %", |m| m.pgp10_oriented, 1, false),
+            ("within 90 deg % (not inward)", |m| m.within_90, 1, false),
+            ("worst cloud within 90 deg %", |m| m.worst_within_90, 1, true),
+            ("flipped shapes", |m| m.flipped_shapes as f64, 0, false),
+            ("seconds per cloud", |m| m.seconds, 1, false),
         ];
-        for (label, get, decimals) in rows {
+        for (label, get, decimals, minimum) in rows {
             md.push_str(&format!("| {label} |"));
             for c in &cols {
                 md.push_str(&format!(" {:.decimals$} |", get(&per_variant[*c])));
             }
-            md.push_str(&format!(" {:.decimals$} |\n", avg(get)));
+            let all = if minimum { present.iter().map(|m| get(m)).fold(f64::INFINITY, f64::min) } else { avg(get) };
+            md.push_str(&format!(" {all:.decimals$} |\n"));
         }
         md.push_str(&format!("\n{} clouds.\n", normals.len()));
     }
@@ -418,6 +435,7 @@ fn write_reports(dir: &Path, config: &FitConfig, results: &[ShapeResult]) -> any
             serde_json::json!({
                 "rmse_unoriented": avg(|m| m.rmse_unoriented),
                 "rmse_oriented": avg(|m| m.rmse_oriented),
+                "within_90": avg(|m| m.within_90),
                 "seconds": avg(|m| m.seconds),
             })
         },
