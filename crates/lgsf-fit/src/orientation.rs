@@ -19,6 +19,11 @@ const POOLED_NEIGHBOURS: usize = 16;
 /// The neighbour whose distance measures the point spacing for the depth buffers.
 const SPACING_NEIGHBOUR: usize = 4;
 
+/// At most this many evenly strided points give the spacing (the median of their distances
+/// to that neighbour): every point of the 20K-point benchmark clouds, a bounded cost for
+/// million-point scans.
+const SPACING_SAMPLES: usize = 100_000;
+
 /// Pooled evidence at which the confidence is halfway between "no evidence" (0.5) and the
 /// share of agreeing evidence: about one view's worth for each pooled neighbour.
 const EVIDENCE_SCALE: f32 = POOLED_NEIGHBOURS as f32;
@@ -47,8 +52,9 @@ pub(crate) struct OrientationCheck {
 /// `normals` of `points` (normalized coordinates; `index` indexes exactly these points).
 pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], index: &PointIndex, params: OrientationParams) -> OrientationCheck {
     let n = points.len();
-    let mut spacings = index.kth_neighbor_distances(points, SPACING_NEIGHBOUR);
-    let spacing = median(&mut spacings);
+    let stride = (n / SPACING_SAMPLES).max(1);
+    let sample: Vec<[f32; 3]> = points.iter().step_by(stride).copied().collect();
+    let spacing = median(&mut index.kth_neighbor_distances(&sample, SPACING_NEIGHBOUR));
     let visibility = VisibilityParams { views: params.views, ..VisibilityParams::default() };
     let votes = visibility_votes(points, normals, spacing, &visibility);
     // pooled evidence ratio and weight per point, in the frame of the point's current normal
