@@ -204,7 +204,8 @@ paths:
         vertex property) with outward unit normals nx ny nz and a float vertex property
         confidence in [0, 1]: the agreement of the cloud's visibility with each normal's sign
         (0.5 no evidence, towards 1 confirmed, towards 0 contradicted). summary.json records
-        orientation_flipped (normals the visibility check flipped) and mean_confidence.
+        orientation_inverted (the whole cloud was turned outward), orientation_flipped
+        (normals the visibility check flipped) and mean_confidence.
       responses:
         '200':
           description: The file.

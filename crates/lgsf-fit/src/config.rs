@@ -148,6 +148,9 @@ pub struct FitConfig {
     /// point gets a `confidence` in its sign from the same evidence (BENCHMARKS.md,
     /// "Orientation on thin parts").
     pub orient_by_visibility: bool,
+    /// Flip all normals when the visibility evidence of the whole cloud says they point
+    /// inward (a field that came out inside-out); independent of `orient_by_visibility`.
+    pub orient_globally: bool,
     /// View directions of the visibility check (8 to 1024).
     pub orientation_views: usize,
     /// Pooled evidence ratio (0 to 1) past which a normal is flipped.
@@ -212,6 +215,7 @@ impl FitConfig {
             noisy_orient_by_visibility: false,
             denoise_rounds: 0,
             orient_by_visibility: false,
+            orient_globally: false,
             orientation_views: 64,
             orientation_threshold: 0.3,
             mesh_resolution: 256,
@@ -226,7 +230,9 @@ impl FitConfig {
     /// The configuration of a named preset.
     pub fn preset(preset: Preset) -> Self {
         let paper = Self::paper();
-        let ours = Self { init_radius: 0.9, ..paper.clone() };
+        // Every preset but the paper's turns a cloud that came out inside-out as a whole
+        // outward (BENCHMARKS.md, "Orientation on thin parts").
+        let ours = Self { init_radius: 0.9, orient_globally: true, ..paper.clone() };
         // Eight layers of width 128 (the paper's depth and skip, half its width): at equal CPU
         // time they beat 4x256 on clean and variable-density clouds (BENCHMARKS.md, "Depth
         // against width").
@@ -483,6 +489,8 @@ mod tests {
         let on = FitConfig::from_params(&serde_json::json!({"orient_by_visibility": true})).unwrap();
         assert!(on.orient_by_visibility && on.adapted_to_noise(0.0).orient_by_visibility);
         assert!(!FitConfig::paper().adapted_to_noise(1.0).orient_by_visibility, "the paper's method is unchanged");
+        assert!(!FitConfig::paper().orient_globally);
+        assert!([Preset::Default, Preset::Fast, Preset::Tiny].iter().all(|p| FitConfig::preset(*p).orient_globally));
         assert!(FitConfig::from_params(&serde_json::json!({"orientation_views": 4})).is_err());
         assert!(FitConfig::from_params(&serde_json::json!({"orientation_threshold": 1.5})).is_err());
         assert!(FitConfig::from_params(&serde_json::json!({"orientation_threshold": -0.1})).is_err());

@@ -73,7 +73,10 @@ pub struct FitSummary {
     pub noise_ratio: f64,
     /// Whether the noisy profile was applied (`FitConfig::noise_adaptive`).
     pub noisy_profile: bool,
-    /// Normals whose sign the visibility check flipped (`FitConfig::orient_by_visibility`).
+    /// Whether the visibility check turned the whole cloud outward (`FitConfig::orient_globally`).
+    pub orientation_inverted: bool,
+    /// Normals whose sign the visibility check flipped in the end (`FitConfig::orient_globally`,
+    /// `FitConfig::orient_by_visibility`).
     pub orientation_flipped: usize,
     /// Mean of the per-point confidence in the normals' signs (`normals.ply`'s `confidence`).
     pub mean_confidence: f64,

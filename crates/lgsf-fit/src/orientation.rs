@@ -7,7 +7,8 @@
 //! from a direction d has an outward normal facing d. Each point's evidence is pooled over its
 //! nearest neighbours (with each neighbour's vote turned into the point's frame by the sign
 //! of their normals' dot product), and a normal is flipped where the pooled evidence clearly
-//! says it points inward. Every point also gets a confidence in its sign from the same
+//! says it points inward. Before that, a cloud whose evidence as a whole says it points
+//! inward (a field that came out inside-out) is flipped as a whole. Every point also gets a confidence in its sign from the same
 //! evidence.
 
 use lgsf_geom::{visibility_votes, PointIndex, VisibilityParams};
@@ -33,6 +34,8 @@ const EVIDENCE_SCALE: f32 = POOLED_NEIGHBOURS as f32;
 pub(crate) struct OrientationParams {
     /// View directions of the visibility votes.
     pub views: usize,
+    /// Flip every normal when the whole cloud's evidence says it points inward.
+    pub global_sign: bool,
     /// Flip a normal when its pooled evidence ratio is below `-threshold` (`None`: only rate).
     pub flip_threshold: Option<f64>,
 }
@@ -44,7 +47,10 @@ pub(crate) struct OrientationCheck {
     /// no view sees the point's neighbourhood, towards 1 where the views agree with the sign
     /// and towards 0 where they contradict it.
     pub confidence: Vec<f32>,
-    /// Normals that were flipped.
+    /// Whether the whole cloud was flipped first (its evidence said it points inward).
+    pub inverted: bool,
+    /// Normals that were flipped in the end (all of them but those flipped back, when
+    /// `inverted`).
     pub flipped: usize,
 }
 
@@ -56,7 +62,14 @@ pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], i
     let sample: Vec<[f32; 3]> = points.iter().step_by(stride).copied().collect();
     let spacing = median(&mut index.kth_neighbor_distances(&sample, SPACING_NEIGHBOUR));
     let visibility = VisibilityParams { views: params.views, ..VisibilityParams::default() };
-    let votes = visibility_votes(points, normals, spacing, &visibility);
+    let mut votes = visibility_votes(points, normals, spacing, &visibility);
+    // the votes are odd in the normals: a cloud that points inward as a whole is turned
+    // outward by negating both
+    let inverted = params.global_sign && votes.vote.iter().map(|&v| f64::from(v)).sum::<f64>() < 0.0;
+    if inverted {
+        normals.iter_mut().for_each(|n| *n = n.map(|c| -c));
+        votes.vote.iter_mut().for_each(|v| *v = -*v);
+    }
     // pooled evidence ratio and weight per point, in the frame of the point's current normal
     let pooled: Vec<(f32, f32)> = (0..n)
         .into_par_iter()
@@ -71,7 +84,7 @@ pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], i
             (if weight > 0.0 { vote / weight } else { 0.0 }, weight)
         })
         .collect();
-    let mut flipped = 0;
+    let mut flipped_back = 0;
     let confidence = pooled
         .iter()
         .zip(normals.iter_mut())
@@ -79,7 +92,7 @@ pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], i
             let flip = params.flip_threshold.is_some_and(|t| f64::from(ratio) < -t && weight >= 1.0);
             let agreement = if flip {
                 *normal = normal.map(|c| -c);
-                flipped += 1;
+                flipped_back += 1;
                 -ratio
             } else {
                 ratio
@@ -87,7 +100,8 @@ pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], i
             confidence_of(agreement, weight)
         })
         .collect();
-    OrientationCheck { confidence, flipped }
+    let flipped = if inverted { n - flipped_back } else { flipped_back };
+    OrientationCheck { confidence, inverted, flipped }
 }
 
 /// Confidence from the pooled evidence ratio `agreement` (in [-1, 1], positive when the views
@@ -120,7 +134,8 @@ mod tests {
         (normals.iter().map(|d| d.map(|c| 0.4 * c)).collect(), normals)
     }
 
-    const FLIP: OrientationParams = OrientationParams { views: 64, flip_threshold: Some(0.3) };
+    const FLIP: OrientationParams = OrientationParams { views: 64, global_sign: true, flip_threshold: Some(0.3) };
+    const RATE: OrientationParams = OrientationParams { global_sign: false, flip_threshold: None, ..FLIP };
 
     #[test]
     fn correct_signs_are_kept_and_trusted() {
@@ -139,7 +154,7 @@ mod tests {
         let (points, truth) = sphere(3000);
         let mut normals: Vec<[f32; 3]> = points.iter().zip(&truth).map(|(p, n)| if p[2] > 0.2 { n.map(|c| -c) } else { *n }).collect();
         let index = PointIndex::new(&points);
-        let rated = check_orientation(&points, &mut normals.clone(), &index, OrientationParams { flip_threshold: None, ..FLIP });
+        let rated = check_orientation(&points, &mut normals.clone(), &index, RATE);
         for (i, p) in points.iter().enumerate() {
             if p[2] > 0.25 {
                 assert!(rated.confidence[i] < 0.15, "an inward normal is distrusted: {}", rated.confidence[i]);
@@ -156,9 +171,28 @@ mod tests {
         let mut normals: Vec<[f32; 3]> = truth.iter().map(|n| n.map(|c| -c)).collect();
         let inward = normals.clone();
         let index = PointIndex::new(&points);
-        let check = check_orientation(&points, &mut normals, &index, OrientationParams { flip_threshold: None, ..FLIP });
-        assert_eq!((check.flipped, &normals), (0, &inward));
+        let check = check_orientation(&points, &mut normals, &index, RATE);
+        assert_eq!((check.flipped, check.inverted, &normals), (0, false, &inward));
         assert!(check.confidence.iter().all(|&c| c < 0.15));
+    }
+
+    #[test]
+    fn an_inside_out_cloud_is_turned_outward() {
+        // all normals inward but a small outward cap: the cloud is flipped as a whole, and
+        // with per-point flips the cap is flipped back
+        let (points, truth) = sphere(3000);
+        let inside_out: Vec<[f32; 3]> = points.iter().zip(&truth).map(|(p, n)| if p[2] > 0.3 { *n } else { n.map(|c| -c) }).collect();
+        let index = PointIndex::new(&points);
+        let mut normals = inside_out.clone();
+        let global_only = OrientationParams { global_sign: true, ..RATE };
+        let check = check_orientation(&points, &mut normals, &index, global_only);
+        assert!(check.inverted);
+        assert_eq!(check.flipped, points.len());
+        assert!(normals.iter().zip(&inside_out).all(|(a, b)| *a == b.map(|c| -c)));
+        let mut normals = inside_out;
+        let check = check_orientation(&points, &mut normals, &index, FLIP);
+        assert_eq!(normals, truth);
+        assert_eq!(check.flipped, points.iter().filter(|p| p[2] <= 0.3).count());
     }
 
     #[test]

@@ -126,6 +126,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, progress: ProgressFn<'
             query_points,
             noise_ratio,
             noisy_profile: config.is_noisy(noise_ratio),
+            orientation_inverted: orientation.inverted,
             orientation_flipped: orientation.flipped,
             mean_confidence,
             config: config.clone(),
@@ -220,12 +221,14 @@ fn infer(field: &FittedField, targets: &[[f32; 3]], config: &FitConfig) -> (Fiel
 }
 
 /// Outward normals from the field's inward ones at `points` (normalized), with their signs
-/// checked against the cloud's visibility (flipped where it contradicts them when
+/// checked against the cloud's visibility (all flipped when it contradicts the cloud as a
+/// whole and `config.orient_globally`; each flipped where it contradicts it when
 /// `config.orient_by_visibility`) and rated.
 fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], config: &FitConfig) -> (Vec<[f32; 3]>, OrientationCheck) {
     let mut normals: Vec<[f32; 3]> = inward.iter().map(|n| n.map(|v| -v)).collect();
     let params = OrientationParams {
         views: config.orientation_views,
+        global_sign: config.orient_globally,
         flip_threshold: config.orient_by_visibility.then_some(config.orientation_threshold),
     };
     let check = check_orientation(points, &mut normals, &PointIndex::new(points), params);
