@@ -25,6 +25,10 @@ const SPACING_NEIGHBOUR: usize = 4;
 /// million-point scans.
 const SPACING_SAMPLES: usize = 100_000;
 
+/// Pooled evidence a flip needs at least: about one view that sees one of the neighbours
+/// face on.
+const MIN_FLIP_WEIGHT: f32 = 1.0;
+
 /// Pooled evidence at which the confidence is halfway between "no evidence" (0.5) and the
 /// share of agreeing evidence: about one view's worth for each pooled neighbour.
 const EVIDENCE_SCALE: f32 = POOLED_NEIGHBOURS as f32;
@@ -54,8 +58,9 @@ pub(crate) struct OrientationCheck {
     pub flipped: usize,
 }
 
-/// Checks (and with `params.flip_threshold`, corrects) the signs of the outward unit
-/// `normals` of `points` (normalized coordinates; `index` indexes exactly these points).
+/// Checks (and with `params.global_sign` or `params.flip_threshold`, corrects) the signs of
+/// the outward unit `normals` of `points` (normalized coordinates; `index` indexes exactly
+/// these points).
 pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], index: &PointIndex, params: OrientationParams) -> OrientationCheck {
     let n = points.len();
     let stride = (n / SPACING_SAMPLES).max(1);
@@ -89,7 +94,7 @@ pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], i
         .iter()
         .zip(normals.iter_mut())
         .map(|(&(ratio, weight), normal)| {
-            let flip = params.flip_threshold.is_some_and(|t| f64::from(ratio) < -t && weight >= 1.0);
+            let flip = params.flip_threshold.is_some_and(|t| f64::from(ratio) < -t && weight >= MIN_FLIP_WEIGHT);
             let agreement = if flip {
                 *normal = normal.map(|c| -c);
                 flipped_back += 1;

@@ -69,9 +69,8 @@ pub fn sphere_directions(n: usize) -> Vec<[f32; 3]> {
 /// The visibility votes of `points` with their (outward, unit) `normals`; `spacing` is the
 /// typical distance between neighbouring points (e.g. the median distance to the 4th
 /// neighbour), which sets the pixel size and the depth tolerance. Views run on the ambient
-/// rayon pool; the result does not depend on the thread count up to float summation order
-/// within a point, which is fixed (views are summed in order). Panics if the slices differ
-/// in length.
+/// rayon pool and are summed in view order, so the result is the same for any thread count.
+/// Panics if the slices differ in length.
 pub fn visibility_votes(points: &[[f32; 3]], normals: &[[f32; 3]], spacing: f32, params: &VisibilityParams) -> VisibilityVotes {
     assert_eq!(points.len(), normals.len(), "visibility_votes: {} points, {} normals", points.len(), normals.len());
     let n = points.len();
