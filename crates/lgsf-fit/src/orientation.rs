@@ -8,8 +8,8 @@
 //! nearest neighbours (with each neighbour's vote turned into the point's frame by the sign
 //! of their normals' dot product), and a normal is flipped where the pooled evidence clearly
 //! says it points inward. Before that, a cloud whose evidence as a whole says it points
-//! inward (a field that came out inside-out) is flipped as a whole. Every point also gets a confidence in its sign from the same
-//! evidence.
+//! inward (a field that came out inside-out) is flipped as a whole. Every point also gets a
+//! confidence in its sign from the same evidence.
 
 use lgsf_geom::{visibility_votes, PointIndex, VisibilityParams};
 use rayon::prelude::*;
@@ -53,8 +53,8 @@ pub(crate) struct OrientationCheck {
     pub confidence: Vec<f32>,
     /// Whether the whole cloud was flipped first (its evidence said it points inward).
     pub inverted: bool,
-    /// Normals that were flipped in the end (all of them but those flipped back, when
-    /// `inverted`).
+    /// Normals that were flipped in the end (when `inverted`, all of them but those the
+    /// per-point check flipped back).
     pub flipped: usize,
 }
 
@@ -89,7 +89,7 @@ pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], i
             (if weight > 0.0 { vote / weight } else { 0.0 }, weight)
         })
         .collect();
-    let mut flipped_back = 0;
+    let mut point_flips = 0;
     let confidence = pooled
         .iter()
         .zip(normals.iter_mut())
@@ -97,7 +97,7 @@ pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], i
             let flip = params.flip_threshold.is_some_and(|t| f64::from(ratio) < -t && weight >= MIN_FLIP_WEIGHT);
             let agreement = if flip {
                 *normal = normal.map(|c| -c);
-                flipped_back += 1;
+                point_flips += 1;
                 -ratio
             } else {
                 ratio
@@ -105,7 +105,7 @@ pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], i
             confidence_of(agreement, weight)
         })
         .collect();
-    let flipped = if inverted { n - flipped_back } else { flipped_back };
+    let flipped = if inverted { n - point_flips } else { point_flips };
     OrientationCheck { confidence, inverted, flipped }
 }
 
