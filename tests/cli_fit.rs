@@ -61,6 +61,7 @@ fn fit_writes_every_result_in_input_coordinates() {
     assert!(summary["stage_seconds"].as_array().unwrap().len() >= 4);
     assert_eq!(summary["orientation_flipped"], 0, "the tiny preset only rates the signs of an outward sphere");
     assert_eq!(summary["orientation_inverted"], false);
+    assert_eq!(summary["local_fit_points"], 0, "the tiny preset keeps the field's directions");
     let mean = summary["mean_confidence"].as_f64().unwrap();
     let expected = confidence.iter().map(|&c| f64::from(c)).sum::<f64>() / 1500.0;
     assert!((mean - expected).abs() < 1e-6, "{mean} vs {expected}");

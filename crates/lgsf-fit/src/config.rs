@@ -7,13 +7,16 @@ use serde::{Deserialize, Serialize};
 const MAX_DENOISE_ROUNDS: usize = 10;
 
 /// The fields the noisy profile replaces, with their `noisy_*` counterparts.
-const NOISY_COUNTERPARTS: [(&str, &str); 6] = [
+const NOISY_COUNTERPARTS: [(&str, &str); 9] = [
     ("max_iter", "noisy_max_iter"),
     ("knn_k", "noisy_knn_k"),
     ("kappa", "noisy_kappa"),
     ("theta_deg", "noisy_theta_deg"),
     ("denoise_rounds", "noisy_denoise_rounds"),
     ("orient_by_visibility", "noisy_orient_by_visibility"),
+    ("orientation_evidence", "noisy_orientation_evidence"),
+    ("orientation_threshold", "noisy_orientation_threshold"),
+    ("local_fit", "noisy_local_fit"),
 ];
 
 /// What a fit produces beyond the fitted field.
@@ -26,6 +29,19 @@ pub enum Task {
     Denoise,
     /// The zero level set as a triangle mesh (`mesh.ply`, optionally `mesh.obj`).
     Mesh,
+}
+
+/// The evidence the visibility check weighs each normal's sign with (`lgsf-fit`'s
+/// orientation module; BENCHMARKS.md, "Orientation on thin parts").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SignEvidence {
+    /// Points in depth buffers with a depth tolerance of 1.5 spacings, pooled over the 16
+    /// nearest points: for noisy clouds, whose thin parts' two sides are mixed.
+    Neighbours,
+    /// Discs in depth buffers with a tolerance of half a spacing, pooled over each sheet of
+    /// agreeing normals: for clean and low-noise clouds, whose walls are resolved.
+    Sheets,
 }
 
 /// Named hyperparameter sets.
@@ -139,15 +155,36 @@ pub struct FitConfig {
     pub noisy_denoise_rounds: usize,
     /// `orient_by_visibility` for a noisy cloud.
     pub noisy_orient_by_visibility: bool,
+    /// `orientation_evidence` for a noisy cloud.
+    pub noisy_orientation_evidence: SignEvidence,
+    /// `orientation_threshold` for a noisy cloud.
+    pub noisy_orientation_threshold: f64,
+    /// `local_fit` for a noisy cloud.
+    pub noisy_local_fit: bool,
     /// Refits on the denoised cloud after the first projection (at most 10).
     pub denoise_rounds: usize,
     /// Flip the normals whose sign the cloud's visibility contradicts: each point is looked
     /// at from `orientation_views` directions through a depth buffer of the cloud, and a
-    /// normal is flipped when the evidence pooled over its 16 nearest points says it faces
-    /// away from the views that see it (ratio below `-orientation_threshold`). Either way every
-    /// point gets a `confidence` in its sign from the same evidence (BENCHMARKS.md,
-    /// "Orientation on thin parts").
+    /// normal is flipped when the evidence pooled over its neighbours or its sheet
+    /// (`orientation_evidence`) says it faces away from the views that see it (ratio below
+    /// `-orientation_threshold`). Either way every point gets a `confidence` in its sign from
+    /// the same evidence (BENCHMARKS.md, "Orientation on thin parts").
     pub orient_by_visibility: bool,
+    /// How the visibility check takes and pools its votes: `neighbours` or `sheets`.
+    pub orientation_evidence: SignEvidence,
+    /// Take the direction of a local plane fit instead of the field's where the local surface
+    /// is resolved: the `local_fit_neighbours` nearest points lie on a plane (surface
+    /// variation below `local_fit_max_variation`) and the field's direction differs from the
+    /// plane's by more than `local_fit_min_disagreement_deg`. The sign stays the field's,
+    /// checked by the visibility check afterwards (BENCHMARKS.md, "Local plane fits").
+    pub local_fit: bool,
+    /// Points in each local plane fit, the point included (4 to 64).
+    pub local_fit_neighbours: usize,
+    /// Largest surface variation `lambda_min / sum lambda` (0 to 1/3) of a resolved patch.
+    pub local_fit_max_variation: f64,
+    /// Least angle (degrees, 0 to 90) between the field's direction and the plane's for the
+    /// plane's to be taken: below it the two agree and the field's detail is kept.
+    pub local_fit_min_disagreement_deg: f64,
     /// Flip all normals when the visibility evidence of the whole cloud says they point
     /// inward (a field that came out inside-out); independent of `orient_by_visibility`.
     pub orient_globally: bool,
@@ -213,8 +250,16 @@ impl FitConfig {
             noisy_theta_deg: 15.0,
             noisy_denoise_rounds: 0,
             noisy_orient_by_visibility: false,
+            noisy_orientation_evidence: SignEvidence::Neighbours,
+            noisy_orientation_threshold: 0.3,
+            noisy_local_fit: false,
             denoise_rounds: 0,
             orient_by_visibility: false,
+            orientation_evidence: SignEvidence::Neighbours,
+            local_fit: false,
+            local_fit_neighbours: 10,
+            local_fit_max_variation: 0.005,
+            local_fit_min_disagreement_deg: 15.0,
             orient_globally: false,
             orientation_views: 64,
             orientation_threshold: 0.3,
@@ -254,11 +299,21 @@ impl FitConfig {
             noisy_kappa: 64,
             noisy_theta_deg: 45.0,
             noisy_denoise_rounds: 1,
-            // A noisy cloud's field can lose the inside of its thin parts and point whole
-            // regions inward; their signs are checked against the cloud's visibility
-            // (BENCHMARKS.md, "Orientation on thin parts"). Clean and low-noise clouds keep
-            // the field's signs, which are right there.
+            // A field can lose the inside of thin parts and point whole regions inward; the
+            // signs are checked against the cloud's visibility (BENCHMARKS.md, "Orientation
+            // on thin parts"): sheet by sheet with discs for clean and low-noise clouds, with
+            // points pooled over neighbours for noisy ones, whose two sides are mixed.
+            orient_by_visibility: true,
+            orientation_evidence: SignEvidence::Sheets,
+            orientation_threshold: 0.5,
             noisy_orient_by_visibility: true,
+            noisy_orientation_evidence: SignEvidence::Neighbours,
+            noisy_orientation_threshold: 0.3,
+            // Where a clean cloud's surface is resolved by its nearest points and the field
+            // disagrees with their plane, the plane is right (BENCHMARKS.md, "Local plane
+            // fits"); noisy clouds keep the field's directions.
+            local_fit: true,
+            noisy_local_fit: false,
             ..ours.clone()
         };
         match preset {
@@ -289,9 +344,9 @@ impl FitConfig {
     /// Resolves API/CLI parameters: `{"preset": "fast", "tasks": [...], <any field>: value}`.
     /// Starts from the preset (default: `default`), applies every other key as a field
     /// override, rejects unknown keys and invalid values. A field the noisy profile replaces
-    /// (`max_iter`, `knn_k`, `kappa`, `theta_deg`, `denoise_rounds`, `orient_by_visibility`),
-    /// given without its `noisy_*` counterpart, sets both: an explicit value is meant for
-    /// every cloud.
+    /// (`max_iter`, `knn_k`, `kappa`, `theta_deg`, `denoise_rounds`, `orient_by_visibility`,
+    /// `orientation_evidence`, `orientation_threshold`), given without its `noisy_*`
+    /// counterpart, sets both: an explicit value is meant for every cloud.
     pub fn from_params(params: &serde_json::Value) -> Result<Self, ConfigError> {
         let obj = match params {
             serde_json::Value::Null => return Ok(Self::default()),
@@ -372,8 +427,15 @@ impl FitConfig {
         if self.denoise_rounds > MAX_DENOISE_ROUNDS || self.noisy_denoise_rounds > MAX_DENOISE_ROUNDS {
             return fail(&format!("denoise_rounds and noisy_denoise_rounds must be at most {MAX_DENOISE_ROUNDS}"));
         }
-        if !(8..=1024).contains(&self.orientation_views) || !(0.0..=1.0).contains(&self.orientation_threshold) {
-            return fail("orientation_views must be in 8..=1024 and orientation_threshold in [0, 1]");
+        let thresholds_ok = [self.orientation_threshold, self.noisy_orientation_threshold].iter().all(|t| (0.0..=1.0).contains(t));
+        if !(8..=1024).contains(&self.orientation_views) || !thresholds_ok {
+            return fail("orientation_views must be in 8..=1024 and orientation_threshold and noisy_orientation_threshold in [0, 1]");
+        }
+        let local_ok = (4..=64).contains(&self.local_fit_neighbours)
+            && (0.0..=1.0 / 3.0).contains(&self.local_fit_max_variation)
+            && (0.0..=90.0).contains(&self.local_fit_min_disagreement_deg);
+        if !local_ok {
+            return fail("local_fit_neighbours must be in 4..=64, local_fit_max_variation in [0, 1/3] and local_fit_min_disagreement_deg in [0, 90]");
         }
         if self.progress_every < 1 {
             return fail("progress_every must be at least 1");
@@ -391,9 +453,8 @@ impl FitConfig {
     }
 
     /// The configuration a cloud with noise ratio `noise` is fitted with: `self`, or with the
-    /// `noisy_*` values in place of `max_iter`, `knn_k`, `kappa`, `theta_deg`,
-    /// `denoise_rounds` and `orient_by_visibility` (and `warm_up` scaled to keep its share of
-    /// the steps) when [`FitConfig::is_noisy`].
+    /// `noisy_*` values in place of the fields in `NOISY_COUNTERPARTS` (and `warm_up` scaled
+    /// to keep its share of the steps) when [`FitConfig::is_noisy`].
     pub fn adapted_to_noise(&self, noise: f64) -> Self {
         if !self.is_noisy(noise) {
             return self.clone();
@@ -408,6 +469,9 @@ impl FitConfig {
             theta_deg: self.noisy_theta_deg,
             denoise_rounds: self.noisy_denoise_rounds,
             orient_by_visibility: self.noisy_orient_by_visibility,
+            orientation_evidence: self.noisy_orientation_evidence,
+            orientation_threshold: self.noisy_orientation_threshold,
+            local_fit: self.noisy_local_fit,
             ..self.clone()
         }
     }
@@ -494,5 +558,31 @@ mod tests {
         assert!(FitConfig::from_params(&serde_json::json!({"orientation_views": 4})).is_err());
         assert!(FitConfig::from_params(&serde_json::json!({"orientation_threshold": 1.5})).is_err());
         assert!(FitConfig::from_params(&serde_json::json!({"orientation_threshold": -0.1})).is_err());
+    }
+
+    #[test]
+    fn clean_and_noisy_clouds_get_their_own_sign_check_and_directions() {
+        for preset in [Preset::Default, Preset::Fast] {
+            let c = FitConfig::preset(preset);
+            assert!(c.orient_by_visibility && c.local_fit);
+            assert_eq!((c.orientation_evidence, c.orientation_threshold), (SignEvidence::Sheets, 0.5));
+            let noisy = c.adapted_to_noise(1.0);
+            assert!(noisy.orient_by_visibility && !noisy.local_fit);
+            assert_eq!((noisy.orientation_evidence, noisy.orientation_threshold), (SignEvidence::Neighbours, 0.3));
+        }
+        let paper = FitConfig::paper();
+        assert!(!paper.local_fit && !paper.adapted_to_noise(1.0).local_fit, "the paper's method is unchanged");
+        let c = FitConfig::from_params(&serde_json::json!({"orientation_evidence": "neighbours", "local_fit": true})).unwrap();
+        let noisy = c.adapted_to_noise(1.0);
+        assert_eq!((noisy.orientation_evidence, noisy.local_fit), (SignEvidence::Neighbours, true), "explicit values reach noisy clouds");
+        assert!(FitConfig::from_params(&serde_json::json!({"orientation_evidence": "faces"})).is_err());
+        for bad in [
+            serde_json::json!({"local_fit_neighbours": 3}),
+            serde_json::json!({"local_fit_max_variation": 0.5}),
+            serde_json::json!({"local_fit_min_disagreement_deg": 91.0}),
+            serde_json::json!({"noisy_orientation_threshold": 2.0}),
+        ] {
+            assert!(FitConfig::from_params(&bad).is_err(), "{bad}");
+        }
     }
 }

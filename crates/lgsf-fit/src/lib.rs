@@ -11,6 +11,7 @@ mod config;
 mod linalg;
 pub mod bench;
 mod inference;
+mod local_directions;
 pub mod losses;
 pub mod network;
 mod orientation;
@@ -20,7 +21,7 @@ pub mod train;
 #[cfg(test)]
 mod reference_tests;
 
-pub use config::{ConfigError, FitConfig, Preset, Task};
+pub use config::{ConfigError, FitConfig, Preset, SignEvidence, Task};
 pub use progress::{CancelToken, Progress, ProgressFn, Stage};
 
 use lgsf_io::{PointCloud, TriangleMesh};
@@ -80,6 +81,9 @@ pub struct FitSummary {
     pub orientation_flipped: usize,
     /// Mean of the per-point confidence in the normals' signs (`normals.ply`'s `confidence`).
     pub mean_confidence: f64,
+    /// Normals whose direction came from a local plane fit instead of the field
+    /// (`FitConfig::local_fit`); the other `input_points - local_fit_points` are the field's.
+    pub local_fit_points: usize,
     /// The configuration used (after the noisy profile, if applied).
     pub config: FitConfig,
     /// Seconds per stage, in order.

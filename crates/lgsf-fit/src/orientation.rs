@@ -10,9 +10,20 @@
 //! says it points inward. Before that, a cloud whose evidence as a whole says it points
 //! inward (a field that came out inside-out) is flipped as a whole. Every point also gets a
 //! confidence in its sign from the same evidence.
+//!
+//! A clean cloud's field fails differently: without noise the two sides of a wall are
+//! resolved as points, but the field can still close a shell or a cup into a solid and point
+//! a whole inner wall the wrong way, a region far larger than any neighbourhood and mostly
+//! hidden from outside. There the evidence is [`SignEvidence::Sheets`]: the cloud is drawn as
+//! discs ([`lgsf_geom::splat_visibility_votes`]), whose tight depth tolerance keeps a wall's far
+//! side hidden, and the votes are pooled over whole sheets, the chains of neighbours whose
+//! normals agree and lie in each other's tangent planes, so that the part of an inner wall
+//! seen through an opening decides for the rest of it.
 
-use lgsf_geom::{visibility_votes, PointIndex, VisibilityParams};
+use lgsf_geom::{splat_visibility_votes, visibility_votes, LocalPlane, PointIndex, SplatParams, VisibilityParams, VisibilityVotes};
 use rayon::prelude::*;
+
+use crate::config::SignEvidence;
 
 /// Neighbours (the point included) whose votes are pooled for each point.
 const POOLED_NEIGHBOURS: usize = 16;
@@ -24,6 +35,31 @@ const SPACING_NEIGHBOUR: usize = 4;
 /// to that neighbour): every point of the 20K-point benchmark clouds, a bounded cost for
 /// million-point scans.
 const SPACING_SAMPLES: usize = 100_000;
+
+/// Neighbours (the point excluded) a point may join its sheet through.
+const SHEET_NEIGHBOURS: usize = 8;
+
+/// Least dot product of two neighbours' normals on one sheet (about 37 degrees).
+const SHEET_MIN_COSINE: f32 = 0.8;
+
+/// Largest distance, in point spacings, of a neighbour from a point's tangent plane (and of
+/// the point from the neighbour's) on one sheet: less than the gap between a clean wall's two
+/// sides.
+const SHEET_MAX_OFFSET: f32 = 0.5;
+
+/// Least `|n . plane normal|` (about 25 degrees) of a point that joins a sheet when local
+/// planes are given: where the normal crosses its own neighbourhood's plane, as a wrongly
+/// signed region's normals do where they turn against the right ones, the point is a
+/// border, not a bridge.
+const SHEET_MIN_PLANE_AGREEMENT: f32 = 0.9;
+
+/// Disc radius in units of each point's distance to its `SPACING_NEIGHBOUR`-th neighbour,
+/// enough to close the holes between neighbours.
+const DISC_RADIUS: f32 = 1.5;
+
+/// Bounds of the disc radius, in units of the median spacing: at least as wide as the
+/// typical hole, at most what a sparse stripe of a variable-density cloud needs.
+const DISC_RADIUS_RANGE: (f32, f32) = (1.5, 4.0);
 
 /// Pooled evidence a flip needs at least: about one view that sees one of the neighbours
 /// face on.
@@ -38,6 +74,8 @@ const EVIDENCE_SCALE: f32 = POOLED_NEIGHBOURS as f32;
 pub(crate) struct OrientationParams {
     /// View directions of the visibility votes.
     pub views: usize,
+    /// How the votes are taken and pooled.
+    pub evidence: SignEvidence,
     /// Flip every normal when the whole cloud's evidence says it points inward.
     pub global_sign: bool,
     /// Flip a normal when its pooled evidence ratio is below `-threshold` (`None`: only rate).
@@ -60,14 +98,21 @@ pub(crate) struct OrientationCheck {
 
 /// Checks (and with `params.global_sign` or `params.flip_threshold`, corrects) the signs of
 /// the outward unit `normals` of `points` (normalized coordinates; `index` indexes exactly
-/// these points).
-pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], index: &PointIndex, params: OrientationParams) -> OrientationCheck {
+/// these points). `planes`, the points' local plane fits, keep sheets from joining through
+/// points whose normals cross their own neighbourhood (sheets evidence only).
+pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], index: &PointIndex, params: OrientationParams, planes: Option<&[LocalPlane]>) -> OrientationCheck {
     let n = points.len();
     let stride = (n / SPACING_SAMPLES).max(1);
     let sample: Vec<[f32; 3]> = points.iter().step_by(stride).copied().collect();
     let spacing = median(&mut index.kth_neighbor_distances(&sample, SPACING_NEIGHBOUR));
-    let visibility = VisibilityParams { views: params.views, ..VisibilityParams::default() };
-    let mut votes = visibility_votes(points, normals, spacing, &visibility);
+    let mut votes = match params.evidence {
+        SignEvidence::Neighbours => visibility_votes(points, normals, spacing, &VisibilityParams { views: params.views, ..VisibilityParams::default() }),
+        SignEvidence::Sheets => {
+            let (lo, hi) = (DISC_RADIUS_RANGE.0 * spacing, DISC_RADIUS_RANGE.1 * spacing);
+            let radii: Vec<f32> = index.kth_neighbor_distances(points, SPACING_NEIGHBOUR).iter().map(|d| (DISC_RADIUS * d).clamp(lo, hi)).collect();
+            splat_visibility_votes(points, normals, &radii, spacing, &SplatParams { views: params.views, ..SplatParams::default() })
+        }
+    };
     // the votes are odd in the normals: a cloud that points inward as a whole is turned
     // outward by negating both
     let inverted = params.global_sign && votes.vote.iter().map(|&v| f64::from(v)).sum::<f64>() < 0.0;
@@ -76,19 +121,10 @@ pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], i
         votes.vote.iter_mut().for_each(|v| *v = -*v);
     }
     // pooled evidence ratio and weight per point, in the frame of the point's current normal
-    let pooled: Vec<(f32, f32)> = (0..n)
-        .into_par_iter()
-        .map(|i| {
-            let (mut vote, mut weight) = (0.0f32, 0.0f32);
-            for (j, _) in index.nearest(points[i], POOLED_NEIGHBOURS) {
-                let j = j as usize;
-                let same_side = dot(normals[i], normals[j]) >= 0.0;
-                vote += if same_side { votes.vote[j] } else { -votes.vote[j] };
-                weight += votes.weight[j];
-            }
-            (if weight > 0.0 { vote / weight } else { 0.0 }, weight)
-        })
-        .collect();
+    let pooled = match params.evidence {
+        SignEvidence::Neighbours => pooled_over_neighbours(points, normals, index, &votes),
+        SignEvidence::Sheets => pooled_over_sheets(&sheets(points, normals, index, spacing, planes), &votes),
+    };
     let mut point_flips = 0;
     let confidence = pooled
         .iter()
@@ -107,6 +143,98 @@ pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], i
         .collect();
     let flipped = if inverted { n - point_flips } else { point_flips };
     OrientationCheck { confidence, inverted, flipped }
+}
+
+/// Each point's votes pooled over its `POOLED_NEIGHBOURS` nearest points (each neighbour's vote
+/// turned into the point's frame by the sign of their normals' dot product): (ratio, weight).
+fn pooled_over_neighbours(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, votes: &VisibilityVotes) -> Vec<(f32, f32)> {
+    (0..points.len())
+        .into_par_iter()
+        .map(|i| {
+            let (mut vote, mut weight) = (0.0f32, 0.0f32);
+            for (j, _) in index.nearest(points[i], POOLED_NEIGHBOURS) {
+                let j = j as usize;
+                let same_side = dot(normals[i], normals[j]) >= 0.0;
+                vote += if same_side { votes.vote[j] } else { -votes.vote[j] };
+                weight += votes.weight[j];
+            }
+            (if weight > 0.0 { vote / weight } else { 0.0 }, weight)
+        })
+        .collect()
+}
+
+/// Each point's votes pooled over its whole sheet (`sheet[i]` labels point i's): (ratio,
+/// weight). The normals of one sheet agree by construction, so the votes add as they are.
+fn pooled_over_sheets(sheet: &[u32], votes: &VisibilityVotes) -> Vec<(f32, f32)> {
+    let count = sheet.iter().map(|&s| s as usize + 1).max().unwrap_or(0);
+    let mut sums = vec![(0.0f64, 0.0f64); count];
+    for (i, &s) in sheet.iter().enumerate() {
+        sums[s as usize].0 += f64::from(votes.vote[i]);
+        sums[s as usize].1 += f64::from(votes.weight[i]);
+    }
+    sheet
+        .iter()
+        .map(|&s| {
+            let (vote, weight) = sums[s as usize];
+            ((if weight > 0.0 { vote / weight } else { 0.0 }) as f32, weight as f32)
+        })
+        .collect()
+}
+
+/// Labels every point with its sheet (0, 1, ...): two of the `SHEET_NEIGHBOURS` nearest
+/// points share a sheet when their normals agree (dot product above `SHEET_MIN_COSINE`) and
+/// each lies within `SHEET_MAX_OFFSET` spacings of the other's tangent plane; sheets are the
+/// connected components of that graph. A wall's two sides, a spacing or more apart and facing
+/// opposite ways, never join; a wrongly signed region ends where its normals turn against
+/// the right ones, and with `planes` so does every point whose normal is more than about 25
+/// degrees off its local plane.
+fn sheets(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, spacing: f32, planes: Option<&[LocalPlane]>) -> Vec<u32> {
+    let n = points.len();
+    let joins: Vec<bool> = match planes {
+        Some(planes) => normals.iter().zip(planes).map(|(n, p)| dot(*n, p.normal).abs() > SHEET_MIN_PLANE_AGREEMENT).collect(),
+        None => vec![true; n],
+    };
+    let k = SHEET_NEIGHBOURS + 1;
+    let neighbours = index.nearest_batch(points, k);
+    let max_offset = SHEET_MAX_OFFSET * spacing;
+    let mut parent: Vec<u32> = (0..n as u32).collect();
+    fn root(parent: &mut [u32], mut i: u32) -> u32 {
+        while parent[i as usize] != i {
+            let up = parent[parent[i as usize] as usize];
+            parent[i as usize] = up;
+            i = up;
+        }
+        i
+    }
+    for i in (0..n).filter(|&i| joins[i]) {
+        for &j in &neighbours[i * k..(i + 1) * k] {
+            let j = j as usize;
+            if j == i || !joins[j] || dot(normals[i], normals[j]) <= SHEET_MIN_COSINE {
+                continue;
+            }
+            let offset = [points[j][0] - points[i][0], points[j][1] - points[i][1], points[j][2] - points[i][2]];
+            if dot(offset, normals[i]).abs() >= max_offset || dot(offset, normals[j]).abs() >= max_offset {
+                continue;
+            }
+            let (a, b) = (root(&mut parent, i as u32), root(&mut parent, j as u32));
+            if a != b {
+                parent[a.max(b) as usize] = a.min(b);
+            }
+        }
+    }
+    // compact labels in order of each sheet's first point
+    let mut label = vec![u32::MAX; n];
+    let mut next = 0u32;
+    (0..n)
+        .map(|i| {
+            let r = root(&mut parent, i as u32) as usize;
+            if label[r] == u32::MAX {
+                label[r] = next;
+                next += 1;
+            }
+            label[r]
+        })
+        .collect()
 }
 
 /// Confidence from the pooled evidence ratio `agreement` (in [-1, 1], positive when the views
@@ -139,7 +267,7 @@ mod tests {
         (normals.iter().map(|d| d.map(|c| 0.4 * c)).collect(), normals)
     }
 
-    const FLIP: OrientationParams = OrientationParams { views: 64, global_sign: true, flip_threshold: Some(0.3) };
+    const FLIP: OrientationParams = OrientationParams { views: 64, evidence: SignEvidence::Neighbours, global_sign: true, flip_threshold: Some(0.3) };
     const RATE: OrientationParams = OrientationParams { global_sign: false, flip_threshold: None, ..FLIP };
 
     #[test]
@@ -147,7 +275,7 @@ mod tests {
         let (points, mut normals) = sphere(3000);
         let before = normals.clone();
         let index = PointIndex::new(&points);
-        let check = check_orientation(&points, &mut normals, &index, FLIP);
+        let check = check_orientation(&points, &mut normals, &index, FLIP, None);
         assert_eq!(check.flipped, 0);
         assert_eq!(normals, before);
         assert!(check.confidence.iter().all(|&c| c > 0.85), "min {:?}", check.confidence.iter().cloned().fold(1.0, f32::min));
@@ -159,13 +287,13 @@ mod tests {
         let (points, truth) = sphere(3000);
         let mut normals: Vec<[f32; 3]> = points.iter().zip(&truth).map(|(p, n)| if p[2] > 0.2 { n.map(|c| -c) } else { *n }).collect();
         let index = PointIndex::new(&points);
-        let rated = check_orientation(&points, &mut normals.clone(), &index, RATE);
+        let rated = check_orientation(&points, &mut normals.clone(), &index, RATE, None);
         for (i, p) in points.iter().enumerate() {
             if p[2] > 0.25 {
                 assert!(rated.confidence[i] < 0.15, "an inward normal is distrusted: {}", rated.confidence[i]);
             }
         }
-        let check = check_orientation(&points, &mut normals, &index, FLIP);
+        let check = check_orientation(&points, &mut normals, &index, FLIP, None);
         assert_eq!(normals, truth, "every normal of the cap flipped back, and no other");
         assert_eq!(check.flipped, points.iter().filter(|p| p[2] > 0.2).count());
     }
@@ -176,7 +304,7 @@ mod tests {
         let mut normals: Vec<[f32; 3]> = truth.iter().map(|n| n.map(|c| -c)).collect();
         let inward = normals.clone();
         let index = PointIndex::new(&points);
-        let check = check_orientation(&points, &mut normals, &index, RATE);
+        let check = check_orientation(&points, &mut normals, &index, RATE, None);
         assert_eq!((check.flipped, check.inverted, &normals), (0, false, &inward));
         assert!(check.confidence.iter().all(|&c| c < 0.15));
     }
@@ -190,12 +318,12 @@ mod tests {
         let index = PointIndex::new(&points);
         let mut normals = inside_out.clone();
         let global_only = OrientationParams { global_sign: true, ..RATE };
-        let check = check_orientation(&points, &mut normals, &index, global_only);
+        let check = check_orientation(&points, &mut normals, &index, global_only, None);
         assert!(check.inverted);
         assert_eq!(check.flipped, points.len());
         assert!(normals.iter().zip(&inside_out).all(|(a, b)| *a == b.map(|c| -c)));
         let mut normals = inside_out;
-        let check = check_orientation(&points, &mut normals, &index, FLIP);
+        let check = check_orientation(&points, &mut normals, &index, FLIP, None);
         assert_eq!(normals, truth);
         assert_eq!(check.flipped, points.iter().filter(|p| p[2] <= 0.3).count());
     }
@@ -206,5 +334,71 @@ mod tests {
         assert!((confidence_of(1.0, EVIDENCE_SCALE) - 0.75).abs() < 1e-6);
         assert!((confidence_of(-1.0, EVIDENCE_SCALE) - 0.25).abs() < 1e-6);
         assert!(confidence_of(1.0, 1e9) > 0.999);
+    }
+
+    /// A bowl: the lower halves of spheres of radius 0.4 (outside) and 0.35 (inside) joined by
+    /// a flat rim, about 0.015 apart, with the true outward normals and each point's part
+    /// (0 outer, 1 inner, 2 rim).
+    fn bowl() -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<u8>) {
+        let (mut points, mut normals, mut part) = (Vec::new(), Vec::new(), Vec::new());
+        for (r, count, sign, id) in [(0.4f32, 9000, 1.0f32, 0u8), (0.35, 6900, -1.0, 1)] {
+            for d in sphere_directions(count).into_iter().filter(|d| d[2] < 0.0) {
+                points.push(d.map(|c| r * c));
+                normals.push(d.map(|c| sign * c));
+                part.push(id);
+            }
+        }
+        for ring in 0..4 {
+            let r = 0.355 + 0.0125 * ring as f32;
+            let count = (2.0 * std::f32::consts::PI * r / 0.015) as usize;
+            for k in 0..count {
+                let t = 2.0 * std::f32::consts::PI * k as f32 / count as f32;
+                points.push([r * t.cos(), r * t.sin(), 0.0]);
+                normals.push([0.0, 0.0, 1.0]);
+                part.push(2);
+            }
+        }
+        (points, normals, part)
+    }
+
+    #[test]
+    fn sheets_turn_a_whole_inner_wall_outward() {
+        // a field that closed the bowl into a solid: the inner wall's normals point into the
+        // wall, as the outer wall's do
+        let (points, truth, part) = bowl();
+        let wrong: Vec<[f32; 3]> = truth.iter().zip(&part).map(|(n, &p)| if p == 1 { n.map(|c| -c) } else { *n }).collect();
+        let index = PointIndex::new(&points);
+        let sheets_check = OrientationParams { evidence: SignEvidence::Sheets, flip_threshold: Some(0.5), ..FLIP };
+        let mut normals = wrong.clone();
+        let check = check_orientation(&points, &mut normals, &index, sheets_check, None);
+        assert!(!check.inverted);
+        let right = |normals: &[[f32; 3]], id: u8| {
+            let of_part: Vec<usize> = (0..points.len()).filter(|&i| part[i] == id).collect();
+            of_part.iter().filter(|&&i| dot(normals[i], truth[i]) > 0.0).count() as f64 / of_part.len() as f64
+        };
+        assert_eq!((right(&normals, 0), right(&normals, 2)), (1.0, 1.0), "the outside and the rim keep their signs");
+        assert!(right(&normals, 1) > 0.99, "inner wall: {} right", right(&normals, 1));
+        // the same check on the right normals flips nothing
+        let mut normals = truth.clone();
+        assert_eq!(check_orientation(&points, &mut normals, &index, sheets_check, None).flipped, 0);
+        assert_eq!(normals, truth);
+    }
+
+    #[test]
+    fn sheets_follow_agreeing_neighbours_only() {
+        // the bowl's right normals: the outer and the inner wall are separate sheets (they
+        // face opposite ways); the rim, at right angles to both, is a third
+        let (points, truth, part) = bowl();
+        let index = PointIndex::new(&points);
+        let spacing = median(&mut index.kth_neighbor_distances(&points, SPACING_NEIGHBOUR));
+        let label = sheets(&points, &truth, &index, spacing, None);
+        for id in 0..3u8 {
+            let labels: std::collections::BTreeSet<u32> = (0..points.len()).filter(|&i| part[i] == id).map(|i| label[i]).collect();
+            let main = *labels.iter().max_by_key(|&&l| label.iter().filter(|&&m| m == l).count()).unwrap();
+            let members = (0..points.len()).filter(|&i| label[i] == main).collect::<Vec<_>>();
+            assert!(members.iter().all(|&i| part[i] == id), "part {id}'s main sheet holds only part {id}");
+            let share = members.len() as f64 / part.iter().filter(|&&p| p == id).count() as f64;
+            assert!(share > 0.9, "part {id}: its main sheet holds {share} of it");
+        }
     }
 }

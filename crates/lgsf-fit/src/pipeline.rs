@@ -2,11 +2,12 @@
 //! inference, denoising rounds and mesh extraction, with stage timings and progress.
 
 use crate::inference::{aggregate_normals, project_points, sample_field, Aggregation, FieldSample, EVAL_CHUNK};
+use crate::local_directions::{take_resolved_planes, LocalFitParams};
 use crate::network::{Mlp, Workspace};
 use crate::orientation::{check_orientation, OrientationCheck, OrientationParams};
 use crate::train::{learning_rate, Trainer, TrainingSet};
-use crate::{CancelToken, FitConfig, FitError, FitOutput, FitSummary, LossTerms, Progress, ProgressFn, Stage, Task};
-use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, noise_ratio, GridSpec, Normalization, PointIndex, QuerySampling, NOISE_NEIGHBOURS, NOISE_SAMPLES};
+use crate::{CancelToken, FitConfig, FitError, FitOutput, FitSummary, LossTerms, Progress, ProgressFn, SignEvidence, Stage, Task};
+use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, local_planes, noise_ratio, GridSpec, Normalization, PointIndex, QuerySampling, NOISE_NEIGHBOURS, NOISE_SAMPLES};
 use lgsf_io::{PointCloud, TriangleMesh};
 use rand::seq::index::sample;
 use rand::SeedableRng;
@@ -72,13 +73,14 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, progress: ProgressFn<'
     let fit_points = field.points.len();
     let final_loss = field.final_loss;
 
-    let (own, inward, normals, orientation) = stages.run(Stage::Inference, |st| {
+    let (own, inward, oriented) = stages.run(Stage::Inference, |st| {
         st.report(Stage::Inference, 0, 1, None);
         let (own, inward) = infer(&field, &unit, config);
-        let (normals, orientation) = oriented_outward(&unit, &inward, config);
+        let oriented = oriented_outward(&unit, &inward, config);
         st.report(Stage::Inference, 1, 1, None);
-        Ok((own, inward, normals, orientation))
+        Ok((own, inward, oriented))
     })?;
+    let Oriented { normals, check: orientation, local_fit_points } = oriented;
     check(cancel)?;
 
     let denoised = if config.wants(Task::Denoise) {
@@ -91,7 +93,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, progress: ProgressFn<'
             let refit = fit_field(input, config, &mut stages, cancel, &mut rng)?;
             let (sample, n_in) = stages.run(Stage::Inference, |_| Ok(infer(&refit, &points, config)))?;
             points = project_points(&points, &sample.f, &n_in);
-            current_normals = stages.run(Stage::Inference, |_| Ok(oriented_outward(&points, &n_in, config).0))?;
+            current_normals = stages.run(Stage::Inference, |_| Ok(oriented_outward(&points, &n_in, config).normals))?;
             stages.report(Stage::Denoising, round + 1, rounds, None);
         }
         let mut out = cloud.clone();
@@ -128,6 +130,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, progress: ProgressFn<'
             noisy_profile: config.is_noisy(noise_ratio),
             orientation_inverted: orientation.inverted,
             orientation_flipped: orientation.flipped,
+            local_fit_points,
             mean_confidence,
             config: config.clone(),
             stage_seconds: stages.seconds,
@@ -220,19 +223,41 @@ fn infer(field: &FittedField, targets: &[[f32; 3]], config: &FitConfig) -> (Fiel
     (own, normals)
 }
 
-/// Outward normals from the field's inward ones at `points` (normalized), with their signs
-/// checked against the cloud's visibility (all flipped when it contradicts the cloud as a
-/// whole and `config.orient_globally`; each flipped where it contradicts it when
+/// The normals a fit reports, with what the direction and sign checks did to them.
+struct Oriented {
+    /// Outward unit normals, one per point.
+    normals: Vec<[f32; 3]>,
+    /// The visibility check's result.
+    check: OrientationCheck,
+    /// Normals whose direction a local plane fit gave.
+    local_fit_points: usize,
+}
+
+/// Outward normals from the field's inward ones at `points` (normalized): directions from
+/// local plane fits where they resolve the surface (`config.local_fit`), signs checked against
+/// the cloud's visibility (all flipped when it contradicts the cloud as a whole and
+/// `config.orient_globally`; flipped where it contradicts them when
 /// `config.orient_by_visibility`) and rated.
-fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], config: &FitConfig) -> (Vec<[f32; 3]>, OrientationCheck) {
+fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], config: &FitConfig) -> Oriented {
     let mut normals: Vec<[f32; 3]> = inward.iter().map(|n| n.map(|v| -v)).collect();
+    let index = PointIndex::new(points);
+    let needs_planes = config.local_fit || config.orientation_evidence == SignEvidence::Sheets;
+    let planes = needs_planes.then(|| local_planes(points, &index, config.local_fit_neighbours));
+    let local_fit_points = match (&planes, config.local_fit) {
+        (Some(planes), true) => {
+            let params = LocalFitParams { max_variation: config.local_fit_max_variation, min_disagreement_deg: config.local_fit_min_disagreement_deg };
+            take_resolved_planes(&mut normals, planes, params)
+        }
+        _ => 0,
+    };
     let params = OrientationParams {
         views: config.orientation_views,
+        evidence: config.orientation_evidence,
         global_sign: config.orient_globally,
         flip_threshold: config.orient_by_visibility.then_some(config.orientation_threshold),
     };
-    let check = check_orientation(points, &mut normals, &PointIndex::new(points), params);
-    (normals, check)
+    let check = check_orientation(points, &mut normals, &index, params, planes.as_deref());
+    Oriented { normals, check, local_fit_points }
 }
 
 /// Marching over the cloud's normalized bounding box padded by `mesh_padding`, mapped back.

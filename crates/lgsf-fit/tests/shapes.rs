@@ -130,6 +130,55 @@ fn open_plane_patch_normals_agree_in_sign() {
     assert!(agree as f64 >= 0.99 * out.normals.len() as f64, "only {agree} of {} agree", out.normals.len());
 }
 
+/// A clean bowl: the lower halves of two spheres (radius 1 and 0.94 around CENTER) and the
+/// flat rim between them, area-uniform, with the exact outward normals.
+fn bowl(n: usize, seed: u64) -> (PointCloud, Vec<[f32; 3]>) {
+    let (outer, inner) = (1.0f64, 0.94f64);
+    let areas = [2.0 * std::f64::consts::PI * outer * outer, 2.0 * std::f64::consts::PI * inner * inner, std::f64::consts::PI * (outer * outer - inner * inner)];
+    let total: f64 = areas.iter().sum();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (mut pts, mut normals) = (Vec::new(), Vec::new());
+    while pts.len() < n {
+        let pick = rng.gen_range(0.0..total);
+        let (p, nrm) = if pick < areas[0] + areas[1] {
+            let r = if pick < areas[0] { outer } else { inner };
+            let d = gauss(&mut rng, 1.0);
+            let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            let u = [d[0] / len, d[1] / len, -(d[2] / len).abs()];
+            let sign = if r == outer { 1.0 } else { -1.0 };
+            (u.map(|c| r * c), u.map(|c| sign * c))
+        } else {
+            let t = rng.gen_range(0.0..std::f64::consts::TAU);
+            let r = (rng.gen_range(inner * inner..outer * outer)).sqrt();
+            ([r * t.cos(), r * t.sin(), 0.0], [0.0, 0.0, 1.0])
+        };
+        pts.push(std::array::from_fn(|c| CENTER[c] + p[c]));
+        normals.push(nrm.map(|x| x as f32));
+    }
+    (PointCloud::from_positions(pts), normals)
+}
+
+/// A clean shell 3% of its radius thick: the short fit's field closes it into a solid (without
+/// the checks 2,770 of the 6,000 normals point inward, oriented RMSE 115 degrees); with the
+/// sheets check and local planes the inner wall points outward too.
+#[test]
+fn a_clean_bowl_points_outward_inside_and_out() {
+    let (cloud, gt) = bowl(6000, 5);
+    let c = FitConfig {
+        orient_by_visibility: true,
+        orientation_evidence: lgsf_fit::SignEvidence::Sheets,
+        orientation_threshold: 0.5,
+        local_fit: true,
+        ..config(&[Task::Normals], 300)
+    };
+    let out = fit(&cloud, &c, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    let inward = out.normals.iter().zip(&gt).filter(|(n, g)| n[0] * g[0] + n[1] * g[1] + n[2] * g[2] <= 0.0).count();
+    assert!(inward <= 180, "{inward} of 6000 normals point inward");
+    let errors = normal_errors(&out.normals, &gt);
+    assert!(errors.rmse_oriented < 30.0, "oriented RMSE {}", errors.rmse_oriented);
+    assert!(out.summary.local_fit_points > 0, "the shell is resolved: some directions come from local planes");
+}
+
 #[test]
 fn same_seed_and_threads_give_identical_output() {
     let (cloud, _) = sphere(1000, 1.0, 0.01, 4);

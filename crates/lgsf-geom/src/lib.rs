@@ -1,6 +1,6 @@
 //! Geometry for lgsf: bounding-box normalization, the kd-tree over point clouds, query-point
-//! sampling for fitting, the noise estimate that picks a fitting profile, visibility votes on
-//! normal signs, zero-level-set
+//! sampling for fitting, the noise estimate that picks a fitting profile, local plane fits,
+//! visibility votes on normal signs, zero-level-set
 //! extraction (sparse marching tetrahedra), mesh topology and point-to-mesh distances, and the
 //! evaluation metrics (normal angle RMSE/PGP, Chamfer, point-to-mesh, F-score). It knows
 //! nothing about the network: a field is any callback that fills values for a batch of points.
@@ -11,6 +11,7 @@
 //! so results are deterministic for a given seed whatever the thread count.
 
 pub mod knn;
+pub mod local_fit;
 pub mod marching;
 pub mod mesh;
 pub mod metrics;
@@ -20,6 +21,7 @@ pub mod sampling;
 pub mod visibility;
 
 pub use knn::PointIndex;
+pub use local_fit::{local_planes, LocalPlane};
 pub use marching::{extract_isosurface, GridSpec};
 pub use mesh::{point_to_mesh_distances, sample_surface, signed_volume, topology, Topology};
 pub use metrics::{
@@ -28,4 +30,4 @@ pub use metrics::{
 pub use noise::{noise_ratio, NOISE_NEIGHBOURS, NOISE_SAMPLES};
 pub use normalize::{bounding_box, Normalization};
 pub use sampling::{build_query_set, QuerySampling, QuerySet};
-pub use visibility::{sphere_directions, visibility_votes, VisibilityParams, VisibilityVotes};
+pub use visibility::{sphere_directions, splat_visibility_votes, visibility_votes, SplatParams, VisibilityParams, VisibilityVotes};

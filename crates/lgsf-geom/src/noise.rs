@@ -6,6 +6,7 @@
 //! noise against the local point spacing, needs no scale and no normals.
 
 use crate::knn::PointIndex;
+use crate::local_fit::{covariance, symmetric_eigenvalues};
 
 /// Neighbours (besides the point itself) in each local covariance of [`noise_ratio`]: few
 /// enough that curvature adds little on clean detailed shapes.
@@ -47,40 +48,6 @@ pub fn noise_ratio(points: &[[f32; 3]], index: &PointIndex, k: usize, samples: u
     ratios[ratios.len() / 2]
 }
 
-/// The covariance matrix (about the mean, divided by the count) of a non-empty point set.
-fn covariance(points: &[[f64; 3]]) -> [[f64; 3]; 3] {
-    let n = points.len() as f64;
-    let mean: [f64; 3] = std::array::from_fn(|a| points.iter().map(|p| p[a]).sum::<f64>() / n);
-    std::array::from_fn(|r| {
-        std::array::from_fn(|c| {
-            points
-                .iter()
-                .map(|p| (p[r] - mean[r]) * (p[c] - mean[c]))
-                .sum::<f64>()
-                / n
-        })
-    })
-}
-
-/// The eigenvalues of a symmetric 3x3 matrix, ascending (closed form: Smith, CACM 1961).
-fn symmetric_eigenvalues(m: [[f64; 3]; 3]) -> [f64; 3] {
-    let off = m[0][1].powi(2) + m[0][2].powi(2) + m[1][2].powi(2);
-    let q = (m[0][0] + m[1][1] + m[2][2]) / 3.0;
-    let spread = (m[0][0] - q).powi(2) + (m[1][1] - q).powi(2) + (m[2][2] - q).powi(2) + 2.0 * off;
-    let p = (spread / 6.0).sqrt();
-    if p <= f64::EPSILON * q.abs() {
-        return [q; 3];
-    }
-    let b: [[f64; 3]; 3] =
-        std::array::from_fn(|r| std::array::from_fn(|c| (m[r][c] - if r == c { q } else { 0.0 }) / p));
-    let det = b[0][0] * (b[1][1] * b[2][2] - b[1][2] * b[2][1]) - b[0][1] * (b[1][0] * b[2][2] - b[1][2] * b[2][0])
-        + b[0][2] * (b[1][0] * b[2][1] - b[1][1] * b[2][0]);
-    let phi = (det / 2.0).clamp(-1.0, 1.0).acos() / 3.0;
-    let largest = q + 2.0 * p * phi.cos();
-    let smallest = q + 2.0 * p * (phi + 2.0 * std::f64::consts::PI / 3.0).cos();
-    [smallest, 3.0 * q - largest - smallest, largest]
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -92,26 +59,6 @@ mod tests {
         noise_ratio(points, &PointIndex::new(points), k, samples)
     }
 
-    fn assert_close(a: [f64; 3], b: [f64; 3]) {
-        for i in 0..3 {
-            assert!((a[i] - b[i]).abs() < 1e-12, "{a:?} vs {b:?}");
-        }
-    }
-
-    #[test]
-    fn eigenvalues_of_diagonal_and_rotated_matrices() {
-        assert_close(symmetric_eigenvalues([[3.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 2.0]]), [1.0, 2.0, 3.0]);
-        assert_close(symmetric_eigenvalues([[2.0, 0.0, 0.0], [0.0, 2.0, 0.0], [0.0, 0.0, 2.0]]), [2.0; 3]);
-        // R diag(1, 4, 9) R^T with R a rotation by 30 degrees about z then 45 about x
-        let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
-        let (c2, s2) = (45f64.to_radians().cos(), 45f64.to_radians().sin());
-        let rz = [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]];
-        let rx = [[1.0, 0.0, 0.0], [0.0, c2, -s2], [0.0, s2, c2]];
-        let r: [[f64; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| (0..3).map(|k| rx[i][k] * rz[k][j]).sum()));
-        let d = [1.0, 4.0, 9.0];
-        let m = std::array::from_fn(|i| std::array::from_fn(|j| (0..3).map(|k| r[i][k] * d[k] * r[j][k]).sum()));
-        assert_close(symmetric_eigenvalues(m), d);
-    }
 
     #[test]
     fn hand_computed_neighbourhood() {
@@ -121,7 +68,6 @@ mod tests {
         assert!((ratio_of(&points, 6, 1) - 0.5).abs() < 1e-6);
         assert_eq!(ratio_of(&points[..3], 6, 1), 0.0, "too few points");
         assert_eq!(ratio_of(&[[1.0, 2.0, 3.0]; 20], 6, 5), 0.0, "coincident points");
-        assert_eq!(symmetric_eigenvalues([[0.0; 3]; 3]), [0.0; 3]);
     }
 
     /// Uniform points on the unit sphere, moved along the normal by N(0, sigma).

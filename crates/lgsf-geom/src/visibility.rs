@@ -40,6 +40,11 @@ pub struct VisibilityVotes {
 }
 
 impl VisibilityVotes {
+    /// No evidence for any of `n` points.
+    pub fn unseen(n: usize) -> Self {
+        Self { vote: vec![0.0; n], weight: vec![0.0; n] }
+    }
+
     /// `vote / weight` of point `i`, in [-1, 1] (0 where no view sees it).
     pub fn ratio(&self, i: usize) -> f32 {
         if self.weight[i] > 0.0 {
@@ -52,6 +57,10 @@ impl VisibilityVotes {
 
 /// Views whose weights are held in memory at once.
 const VIEWS_AT_ONCE: usize = 8;
+
+/// Most pixels along either side of a depth buffer: a cloud whose extent is many thousand
+/// spacings (far outliers) gets coarser pixels instead of an image of gigabytes.
+const MAX_IMAGE_SIDE: f32 = 2048.0;
 
 /// `n` directions spread evenly over the unit sphere (the Fibonacci lattice).
 pub fn sphere_directions(n: usize) -> Vec<[f32; 3]> {
@@ -73,15 +82,61 @@ pub fn sphere_directions(n: usize) -> Vec<[f32; 3]> {
 /// Panics if the slices differ in length.
 pub fn visibility_votes(points: &[[f32; 3]], normals: &[[f32; 3]], spacing: f32, params: &VisibilityParams) -> VisibilityVotes {
     assert_eq!(points.len(), normals.len(), "visibility_votes: {} points, {} normals", points.len(), normals.len());
+    let (pixel, tolerance) = (params.pixel * spacing, params.depth_tolerance * spacing);
+    if !(pixel > 0.0 && tolerance > 0.0 && spacing.is_finite()) {
+        return VisibilityVotes::unseen(points.len());
+    }
+    summed_votes(normals, params.views, |d| view_weights(points, d, pixel, tolerance))
+}
+
+/// How a clean cloud is looked at as a surface of small discs ([`splat_visibility_votes`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SplatParams {
+    /// Number of view directions (a Fibonacci sphere).
+    pub views: usize,
+    /// Pixel size of the depth buffers, in units of the point spacing.
+    pub pixel: f32,
+    /// Depth scale of the weight `exp(-(gap / tolerance)^2)`, in units of the point spacing.
+    pub depth_tolerance: f32,
+    /// Least `|n . d|` a disc's depth slope is computed with: a disc seen edge-on is drawn
+    /// as if tilted this far towards the view, which bounds its slope.
+    pub min_facing: f32,
+}
+
+impl Default for SplatParams {
+    fn default() -> Self {
+        Self { views: 64, pixel: 1.0, depth_tolerance: 0.5, min_facing: 0.25 }
+    }
+}
+
+/// The visibility votes of `points` drawn as discs: point `i` is a disc of radius `radii[i]`
+/// in the plane through it normal to `normals[i]` (only the line of the normal matters here),
+/// and its gap is measured to the front disc at the centre of its own pixel, both depths
+/// taken on the discs' planes. A surface seen at a slant is then as flat in the depth buffer
+/// as one seen face on, so the depth tolerance can be a fraction of the spacing: a clean
+/// cloud's thin wall, two or three spacings thick, hides its far side from every view. The
+/// radii must cover the holes between neighbours (e.g. 1.5 times each point's distance to its
+/// 4th neighbour) or the far side shows through. Views are summed in view order (the same
+/// result for any thread count). Panics if the slices differ in length.
+pub fn splat_visibility_votes(points: &[[f32; 3]], normals: &[[f32; 3]], radii: &[f32], spacing: f32, params: &SplatParams) -> VisibilityVotes {
     let n = points.len();
-    let pixel = (params.pixel * spacing).max(f32::MIN_POSITIVE);
-    let tolerance = (params.depth_tolerance * spacing).max(f32::MIN_POSITIVE);
-    let directions = sphere_directions(params.views);
+    assert!(normals.len() == n && radii.len() == n, "splat_visibility_votes: {n} points, {} normals, {} radii", normals.len(), radii.len());
+    let (pixel, tolerance) = (params.pixel * spacing, params.depth_tolerance * spacing);
+    if !(pixel > 0.0 && tolerance > 0.0 && spacing.is_finite()) {
+        return VisibilityVotes::unseen(n);
+    }
+    summed_votes(normals, params.views, |d| splat_view_weights(points, normals, radii, d, pixel, tolerance, params.min_facing))
+}
+
+/// Sums `w (n . d)` and `w |n . d|` over `views` directions, with `weights(d)` the weight of
+/// every point seen from `d`: a few views at a time in parallel (bounded memory), summed per
+/// point in view order.
+fn summed_votes(normals: &[[f32; 3]], views: usize, weights: impl Fn([f32; 3]) -> Vec<f32> + Sync) -> VisibilityVotes {
+    let n = normals.len();
     let mut vote = vec![0.0f32; n];
     let mut weight = vec![0.0f32; n];
-    // a few views at a time in parallel (bounded memory), summed per point in view order
-    for batch in directions.chunks(VIEWS_AT_ONCE) {
-        let per_view: Vec<Vec<f32>> = batch.par_iter().map(|d| view_weights(points, *d, pixel, tolerance)).collect();
+    for batch in sphere_directions(views).chunks(VIEWS_AT_ONCE) {
+        let per_view: Vec<Vec<f32>> = batch.par_iter().map(|d| weights(*d)).collect();
         for (d, w) in batch.iter().zip(&per_view) {
             for i in 0..n {
                 let c = dot(normals[i], *d);
@@ -93,23 +148,101 @@ pub fn visibility_votes(points: &[[f32; 3]], normals: &[[f32; 3]], spacing: f32,
     VisibilityVotes { vote, weight }
 }
 
+/// The orthographic image of `points` seen from `d`: pixel coordinates of each point, the
+/// image's width and height, with `margin` empty pixels on each side.
+struct ViewImage {
+    u: [f32; 3],
+    v: [f32; 3],
+    lo: [f32; 2],
+    pixel: f32,
+    margin: usize,
+    width: usize,
+    height: usize,
+}
+
+impl ViewImage {
+    fn new(points: &[[f32; 3]], d: [f32; 3], pixel: f32, margin: usize) -> Self {
+        let (u, v) = tangent_basis(d);
+        let mut lo = [f32::INFINITY; 2];
+        let mut hi = [f32::NEG_INFINITY; 2];
+        for p in points {
+            let (a, b) = (dot(*p, u), dot(*p, v));
+            lo = [lo[0].min(a), lo[1].min(b)];
+            hi = [hi[0].max(a), hi[1].max(b)];
+        }
+        let pixel = pixel.max((hi[0] - lo[0]).max(hi[1] - lo[1]) / MAX_IMAGE_SIDE);
+        let width = ((hi[0] - lo[0]) / pixel) as usize + 1 + 2 * margin;
+        let height = ((hi[1] - lo[1]) / pixel) as usize + 1 + 2 * margin;
+        Self { u, v, lo, pixel, margin, width, height }
+    }
+
+    /// Column and row of the pixel holding `p`.
+    fn cell(&self, p: [f32; 3]) -> (usize, usize) {
+        let col = ((dot(p, self.u) - self.lo[0]) / self.pixel) as usize + self.margin;
+        let row = ((dot(p, self.v) - self.lo[1]) / self.pixel) as usize + self.margin;
+        (col, row)
+    }
+
+    /// Image-plane coordinates of the centre of pixel (`col`, `row`).
+    fn centre(&self, col: usize, row: usize) -> [f32; 2] {
+        [
+            self.lo[0] + (col as f32 - self.margin as f32 + 0.5) * self.pixel,
+            self.lo[1] + (row as f32 - self.margin as f32 + 0.5) * self.pixel,
+        ]
+    }
+}
+
+/// Weight `exp(-(gap / tolerance)^2)` of every point seen from `d` through a depth buffer of
+/// discs (see [`splat_visibility_votes`]).
+fn splat_view_weights(points: &[[f32; 3]], normals: &[[f32; 3]], radii: &[f32], d: [f32; 3], pixel: f32, tolerance: f32, min_facing: f32) -> Vec<f32> {
+    let max_radius = radii.iter().copied().fold(0.0f32, f32::max);
+    let reach = (max_radius / pixel).ceil() as usize;
+    let image = ViewImage::new(points, d, pixel, reach + 1);
+    // depth of point i's disc at image-plane position (a, b): its plane z + g . ((a, b) - p)
+    let plane = |i: usize| {
+        let p = points[i];
+        let (nu, nv, nd) = (dot(normals[i], image.u), dot(normals[i], image.v), dot(normals[i], d));
+        let facing = if nd < 0.0 { nd.min(-min_facing) } else { nd.max(min_facing) };
+        ([dot(p, image.u), dot(p, image.v)], dot(p, d), [-nu / facing, -nv / facing])
+    };
+    let depth_at = |(centre, z, slope): ([f32; 2], f32, [f32; 2]), at: [f32; 2]| z + slope[0] * (at[0] - centre[0]) + slope[1] * (at[1] - centre[1]);
+    let mut front = vec![f32::NEG_INFINITY; image.width * image.height];
+    for i in 0..points.len() {
+        let disc = plane(i);
+        let (col, row) = image.cell(points[i]);
+        let r = radii[i];
+        let cells = (r / image.pixel).ceil() as usize;
+        for c in col - cells..=col + cells {
+            for w in row - cells..=row + cells {
+                let at = image.centre(c, w);
+                let (da, db) = (at[0] - disc.0[0], at[1] - disc.0[1]);
+                if da * da + db * db <= r * r {
+                    let k = w * image.width + c;
+                    front[k] = front[k].max(depth_at(disc, at));
+                }
+            }
+        }
+    }
+    (0..points.len())
+        .map(|i| {
+            let disc = plane(i);
+            let (col, row) = image.cell(points[i]);
+            let at = image.centre(col, row);
+            // the point's own disc is drawn at its pixel's centre only when it covers it
+            let gap = (front[row * image.width + col] - depth_at(disc, at)).max(0.0) / tolerance;
+            (-gap * gap).exp()
+        })
+        .collect()
+}
+
 /// Weight `exp(-(gap / tolerance)^2)` of every point seen from direction `d`, where `gap` is
 /// how far behind the front surface of its pixel neighbourhood (3 x 3 pixels) it lies.
 fn view_weights(points: &[[f32; 3]], d: [f32; 3], pixel: f32, tolerance: f32) -> Vec<f32> {
-    let (u, v) = tangent_basis(d);
-    let mut lo = [f32::INFINITY; 2];
-    let mut hi = [f32::NEG_INFINITY; 2];
-    for p in points {
-        let (a, b) = (dot(*p, u), dot(*p, v));
-        lo = [lo[0].min(a), lo[1].min(b)];
-        hi = [hi[0].max(a), hi[1].max(b)];
-    }
     // one empty pixel of margin on each side, so the 3 x 3 neighbourhood never leaves the image
-    let width = ((hi[0] - lo[0]) / pixel) as usize + 3;
-    let height = ((hi[1] - lo[1]) / pixel) as usize + 3;
+    let image = ViewImage::new(points, d, pixel, 1);
+    let (width, height) = (image.width, image.height);
     let pixel_of = |p: &[f32; 3]| {
-        let col = ((dot(*p, u) - lo[0]) / pixel) as usize + 1;
-        let row = ((dot(*p, v) - lo[1]) / pixel) as usize + 1;
+        let (col, row) = image.cell(*p);
         row * width + col
     };
     let mut front = vec![f32::NEG_INFINITY; width * height];
@@ -240,5 +373,58 @@ mod tests {
                 assert!(out.ratio(i) < -0.9, "bottom point {i}: {}", out.ratio(i));
             }
         }
+    }
+
+    /// The plate of `two_sides_of_a_plate_are_told_apart`, `thickness` thick, with both sides
+    /// given the top side's normal.
+    fn plate(thickness: f32) -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
+        let mut points = Vec::new();
+        for i in 0..60 {
+            for j in 0..60 {
+                let (x, y) = (-0.3 + 0.01 * i as f32, -0.3 + 0.01 * j as f32);
+                points.push([x, y, thickness / 2.0]);
+                points.push([x, y, -thickness / 2.0]);
+            }
+        }
+        let normals = vec![[0.0, 0.0, 1.0]; points.len()];
+        (points, normals)
+    }
+
+    #[test]
+    fn discs_see_a_convex_surface_from_every_side() {
+        let (points, normals) = sphere(4000, 0.4);
+        let spacing = 0.4 * (4.0 * std::f32::consts::PI / 4000.0).sqrt();
+        let radii = vec![1.5 * spacing; points.len()];
+        let out = splat_visibility_votes(&points, &normals, &radii, spacing, &SplatParams::default());
+        for i in 0..points.len() {
+            // about half the 64 views see each point (the sum of |n . d| over them is about
+            // 16), with weights near 1 even at a slant
+            assert!(out.weight[i] > 8.0, "point {i}: weight {}", out.weight[i]);
+            assert!(out.ratio(i) > 0.95, "point {i}: ratio {}", out.ratio(i));
+        }
+    }
+
+    #[test]
+    fn discs_keep_the_far_side_of_a_thin_clean_wall_hidden() {
+        // one and a half spacings thick, the bottom side with the top side's normals: the
+        // views from above must not see the bottom through the top
+        let (points, normals) = plate(0.015);
+        let radii = vec![0.015; points.len()];
+        let discs = splat_visibility_votes(&points, &normals, &radii, 0.01, &SplatParams::default());
+        let inner = |i: usize| points[i][0].abs() < 0.25 && points[i][1].abs() < 0.25;
+        let bottom: Vec<usize> = (0..points.len()).filter(|&i| i % 2 == 1 && inner(i)).collect();
+        let mean = |v: &VisibilityVotes| bottom.iter().map(|&i| v.ratio(i)).sum::<f32>() / bottom.len() as f32;
+        assert!(mean(&discs) < -0.95, "the wrong bottom normals are called wrong ({})", mean(&discs));
+        for i in (0..points.len()).filter(|&i| i % 2 == 0 && inner(i)) {
+            assert!(discs.ratio(i) > 0.95, "top point {i}: {}", discs.ratio(i));
+        }
+    }
+
+    #[test]
+    fn no_spacing_means_no_evidence() {
+        let (points, normals) = sphere(100, 0.4);
+        let radii = vec![0.0; points.len()];
+        assert_eq!(visibility_votes(&points, &normals, 0.0, &VisibilityParams::default()), VisibilityVotes::unseen(100));
+        assert_eq!(splat_visibility_votes(&points, &normals, &radii, f32::NAN, &SplatParams::default()), VisibilityVotes::unseen(100));
     }
 }
