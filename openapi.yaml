@@ -205,7 +205,8 @@ paths:
         confidence in [0, 1]: the agreement of the cloud's visibility with each normal's sign
         (0.5 no evidence, towards 1 confirmed, towards 0 contradicted). summary.json records
         orientation_inverted (the whole cloud was turned outward), orientation_flipped
-        (normals the visibility check flipped) and mean_confidence.
+        (normals the visibility check flipped), mean_confidence and local_fit_points (normals
+        whose direction came from a local plane fit rather than the field).
       responses:
         '200':
           description: The file.
