@@ -9,8 +9,10 @@ use crate::knn::PointIndex;
 use crate::local_fit::{covariance, symmetric_eigenvalues};
 
 /// Neighbours (besides the point itself) in each local covariance of [`noise_ratio`]: few
-/// enough that curvature adds little on clean detailed shapes.
-pub const NOISE_NEIGHBOURS: usize = 12;
+/// enough that curvature adds little on clean detailed shapes, and that the other side of a
+/// clean wall a spacing or two away is not among them (with 12, a clean folded sheet measured
+/// as noisy as medium noise; BENCHMARKS.md, "Six neighbours for the noise ratio").
+pub const NOISE_NEIGHBOURS: usize = 6;
 
 /// Points sampled by [`noise_ratio`] (evenly strided, so the result is deterministic).
 pub const NOISE_SAMPLES: usize = 2_000;
@@ -18,8 +20,9 @@ pub const NOISE_SAMPLES: usize = 2_000;
 /// The cloud's noise-to-spacing ratio: the median, over up to `samples` evenly strided points,
 /// of sqrt(lambda_min / lambda_mid) of the covariance of the point and its `k` nearest
 /// neighbours (found with `index`, built on `points`). 0 on a plane; on the 20K-point
-/// benchmark at most 0.27 for clean shapes, 0.16 to 0.39 at 0.12% noise, 0.60 to 0.71 at 0.6%
-/// and 0.71 to 0.73 at 1.2% (BENCHMARKS.md). Returns 0 for fewer than `k + 1` points.
+/// benchmark, with [`NOISE_NEIGHBOURS`], at most 0.17 for clean shapes, 0.21 to 0.39 at 0.12%
+/// noise and 0.55 to 0.60 at 0.6% and 1.2% (BENCHMARKS.md). Returns 0 for fewer than `k + 1`
+/// points.
 pub fn noise_ratio(points: &[[f32; 3]], index: &PointIndex, k: usize, samples: usize) -> f64 {
     debug_assert_eq!(index.len(), points.len(), "the index must be built on `points`");
     if points.len() <= k || samples == 0 {
