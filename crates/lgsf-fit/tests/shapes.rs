@@ -204,7 +204,7 @@ fn noisy_clouds_get_the_noisy_profile() {
     assert!(out.summary.noise_ratio < 0.1 && !out.summary.noisy_profile, "clean sphere: {}", out.summary.noise_ratio);
     assert_eq!((out.summary.config.max_iter, out.summary.config.kappa), (40, c.kappa));
     assert!(rounds.lock().unwrap().iter().all(|&r| r == 1), "a clean cloud is projected once");
-    // noise of 5% of the radius is about 0.8 of the point spacing of 3,000 points (ratio ~0.63)
+    // noise of 5% of the radius is about 0.8 of the point spacing of 3,000 points (ratio ~0.57)
     let (noisy, _) = sphere(3000, 2.0, 0.1, 5);
     totals.lock().unwrap().clear();
     let out = fit(&noisy, &c, &record, &CancelToken::new()).unwrap();
@@ -216,9 +216,9 @@ fn noisy_clouds_get_the_noisy_profile() {
     // without adaptation the same cloud keeps the configured schedule
     let fixed = fit(&noisy, &FitConfig { noise_adaptive: false, ..c.clone() }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
     assert!(!fixed.summary.noisy_profile && fixed.summary.config.max_iter == 40);
-    // the ratio is measured on the points the field is fitted to: a quarter of them are twice
-    // as far apart, so the same noise is a smaller share of the spacing
-    let sparse = fit(&noisy, &FitConfig { max_fit_points: 750, ..c }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    // the ratio is measured on the points the field is fitted to: a tenth of them are three
+    // times as far apart, so the same noise is a smaller share of the spacing
+    let sparse = fit(&noisy, &FitConfig { max_fit_points: 300, ..c }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
     let (dense_ratio, sparse_ratio) = (out.summary.noise_ratio, sparse.summary.noise_ratio);
     assert!(sparse_ratio < 0.8 * dense_ratio && !sparse.summary.noisy_profile, "{sparse_ratio} vs {dense_ratio}");
 }
