@@ -9,6 +9,12 @@
 //! the views from below, so the vote tells the two sides apart as far as their positions
 //! allow. The votes are evidence only: `lgsf-fit` decides with them where the field's own
 //! sign is not to be trusted.
+//!
+//! Two ways to draw the cloud: as points, the front of each pixel taken over its 3 x 3
+//! neighbourhood and a depth tolerance of a spacing or more, for noisy clouds
+//! ([`visibility_votes`]); or as discs in the points' tangent planes, whose depths are
+//! compared on the discs' planes so that the tolerance can be a fraction of a spacing and the
+//! far side of a clean thin wall stays hidden ([`splat_visibility_votes`]).
 
 use rayon::prelude::*;
 
