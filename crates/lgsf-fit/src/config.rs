@@ -176,7 +176,8 @@ pub struct FitConfig {
     /// is resolved: the `local_fit_neighbours` nearest points lie on a plane (surface
     /// variation below `local_fit_max_variation`) and the field's direction differs from the
     /// plane's by more than `local_fit_min_disagreement_deg`. The sign stays the field's,
-    /// checked by the visibility check afterwards (BENCHMARKS.md, "Local plane fits").
+    /// checked by the visibility check afterwards (BENCHMARKS.md, "Clean and low-noise clouds: discs, sheets and
+    /// local planes").
     pub local_fit: bool,
     /// Points in each local plane fit, the point included (4 to 64).
     pub local_fit_neighbours: usize,
@@ -310,8 +311,9 @@ impl FitConfig {
             noisy_orientation_evidence: SignEvidence::Neighbours,
             noisy_orientation_threshold: 0.3,
             // Where a clean cloud's surface is resolved by its nearest points and the field
-            // disagrees with their plane, the plane is right (BENCHMARKS.md, "Local plane
-            // fits"); noisy clouds keep the field's directions.
+            // disagrees with their plane, the plane is right (BENCHMARKS.md, "Clean and
+            // low-noise clouds: discs, sheets and local planes"); noisy clouds keep the
+            // field's directions.
             local_fit: true,
             noisy_local_fit: false,
             ..ours.clone()

@@ -103,14 +103,19 @@ pub(crate) struct OrientationCheck {
 pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], index: &PointIndex, params: OrientationParams, planes: Option<&[LocalPlane]>) -> OrientationCheck {
     let n = points.len();
     let stride = (n / SPACING_SAMPLES).max(1);
-    let sample: Vec<[f32; 3]> = points.iter().step_by(stride).copied().collect();
-    let spacing = median(&mut index.kth_neighbor_distances(&sample, SPACING_NEIGHBOUR));
-    let mut votes = match params.evidence {
-        SignEvidence::Neighbours => visibility_votes(points, normals, spacing, &VisibilityParams { views: params.views, ..VisibilityParams::default() }),
+    let (mut votes, spacing) = match params.evidence {
+        SignEvidence::Neighbours => {
+            let sample: Vec<[f32; 3]> = points.iter().step_by(stride).copied().collect();
+            let spacing = median(&mut index.kth_neighbor_distances(&sample, SPACING_NEIGHBOUR));
+            (visibility_votes(points, normals, spacing, &VisibilityParams { views: params.views, ..VisibilityParams::default() }), spacing)
+        }
         SignEvidence::Sheets => {
+            // every point's distance sizes its disc; the strided ones give the spacing
+            let distances = index.kth_neighbor_distances(points, SPACING_NEIGHBOUR);
+            let spacing = median(&mut distances.iter().step_by(stride).copied().collect::<Vec<_>>());
             let (lo, hi) = (DISC_RADIUS_RANGE.0 * spacing, DISC_RADIUS_RANGE.1 * spacing);
-            let radii: Vec<f32> = index.kth_neighbor_distances(points, SPACING_NEIGHBOUR).iter().map(|d| (DISC_RADIUS * d).clamp(lo, hi)).collect();
-            splat_visibility_votes(points, normals, &radii, spacing, &SplatParams { views: params.views, ..SplatParams::default() })
+            let radii: Vec<f32> = distances.iter().map(|d| (DISC_RADIUS * d).clamp(lo, hi)).collect();
+            (splat_visibility_votes(points, normals, &radii, spacing, &SplatParams { views: params.views, ..SplatParams::default() }), spacing)
         }
     };
     // the votes are odd in the normals: a cloud that points inward as a whole is turned

@@ -88,10 +88,9 @@ pub fn sphere_directions(n: usize) -> Vec<[f32; 3]> {
 /// Panics if the slices differ in length.
 pub fn visibility_votes(points: &[[f32; 3]], normals: &[[f32; 3]], spacing: f32, params: &VisibilityParams) -> VisibilityVotes {
     assert_eq!(points.len(), normals.len(), "visibility_votes: {} points, {} normals", points.len(), normals.len());
-    let (pixel, tolerance) = (params.pixel * spacing, params.depth_tolerance * spacing);
-    if !(pixel > 0.0 && tolerance > 0.0 && spacing.is_finite()) {
+    let Some((pixel, tolerance)) = buffer_scale(params.pixel, params.depth_tolerance, spacing) else {
         return VisibilityVotes::unseen(points.len());
-    }
+    };
     summed_votes(normals, params.views, |d| view_weights(points, d, pixel, tolerance))
 }
 
@@ -127,11 +126,17 @@ impl Default for SplatParams {
 pub fn splat_visibility_votes(points: &[[f32; 3]], normals: &[[f32; 3]], radii: &[f32], spacing: f32, params: &SplatParams) -> VisibilityVotes {
     let n = points.len();
     assert!(normals.len() == n && radii.len() == n, "splat_visibility_votes: {n} points, {} normals, {} radii", normals.len(), radii.len());
-    let (pixel, tolerance) = (params.pixel * spacing, params.depth_tolerance * spacing);
-    if !(pixel > 0.0 && tolerance > 0.0 && spacing.is_finite()) {
+    let Some((pixel, tolerance)) = buffer_scale(params.pixel, params.depth_tolerance, spacing) else {
         return VisibilityVotes::unseen(n);
-    }
+    };
     summed_votes(normals, params.views, |d| splat_view_weights(points, normals, radii, d, pixel, tolerance, params.min_facing))
+}
+
+/// The pixel size and depth tolerance for `spacing` (both given in spacings); `None` when they
+/// are not positive and finite (no spacing: coincident points), and no view can be drawn.
+fn buffer_scale(pixel: f32, depth_tolerance: f32, spacing: f32) -> Option<(f32, f32)> {
+    let (pixel, tolerance) = (pixel * spacing, depth_tolerance * spacing);
+    (pixel > 0.0 && tolerance > 0.0 && spacing.is_finite()).then_some((pixel, tolerance))
 }
 
 /// Sums `w (n . d)` and `w |n . d|` over `views` directions, with `weights(d)` the weight of
@@ -154,8 +159,8 @@ fn summed_votes(normals: &[[f32; 3]], views: usize, weights: impl Fn([f32; 3]) -
     VisibilityVotes { vote, weight }
 }
 
-/// The orthographic image of `points` seen from `d`: pixel coordinates of each point, the
-/// image's width and height, with `margin` empty pixels on each side.
+/// The pixel grid of an orthographic view of a cloud from `d`: the image-plane basis, the
+/// grid's origin, pixel size and size in pixels, with `margin` empty pixels on each side.
 struct ViewImage {
     u: [f32; 3],
     v: [f32; 3],
@@ -204,17 +209,20 @@ fn splat_view_weights(points: &[[f32; 3]], normals: &[[f32; 3]], radii: &[f32], 
     let max_radius = radii.iter().copied().fold(0.0f32, f32::max);
     let reach = (max_radius / pixel).ceil() as usize;
     let image = ViewImage::new(points, d, pixel, reach + 1);
-    // depth of point i's disc at image-plane position (a, b): its plane z + g . ((a, b) - p)
-    let plane = |i: usize| {
-        let p = points[i];
-        let (nu, nv, nd) = (dot(normals[i], image.u), dot(normals[i], image.v), dot(normals[i], d));
-        let facing = if nd < 0.0 { nd.min(-min_facing) } else { nd.max(min_facing) };
-        ([dot(p, image.u), dot(p, image.v)], dot(p, d), [-nu / facing, -nv / facing])
-    };
+    // each point's disc: its image-plane centre, depth and depth slope; the depth at
+    // image-plane position (a, b) is z + slope . ((a, b) - centre)
+    let discs: Vec<([f32; 2], f32, [f32; 2])> = points
+        .iter()
+        .zip(normals)
+        .map(|(&p, &n)| {
+            let (nu, nv, nd) = (dot(n, image.u), dot(n, image.v), dot(n, d));
+            let facing = if nd < 0.0 { nd.min(-min_facing) } else { nd.max(min_facing) };
+            ([dot(p, image.u), dot(p, image.v)], dot(p, d), [-nu / facing, -nv / facing])
+        })
+        .collect();
     let depth_at = |(centre, z, slope): ([f32; 2], f32, [f32; 2]), at: [f32; 2]| z + slope[0] * (at[0] - centre[0]) + slope[1] * (at[1] - centre[1]);
     let mut front = vec![f32::NEG_INFINITY; image.width * image.height];
-    for i in 0..points.len() {
-        let disc = plane(i);
+    for (i, &disc) in discs.iter().enumerate() {
         let (col, row) = image.cell(points[i]);
         let r = radii[i];
         let cells = (r / image.pixel).ceil() as usize;
@@ -229,10 +237,11 @@ fn splat_view_weights(points: &[[f32; 3]], normals: &[[f32; 3]], radii: &[f32], 
             }
         }
     }
-    (0..points.len())
-        .map(|i| {
-            let disc = plane(i);
-            let (col, row) = image.cell(points[i]);
+    discs
+        .iter()
+        .zip(points)
+        .map(|(&disc, &p)| {
+            let (col, row) = image.cell(p);
             let at = image.centre(col, row);
             // the point's own disc is drawn at its pixel's centre only when it covers it
             let gap = (front[row * image.width + col] - depth_at(disc, at)).max(0.0) / tolerance;
@@ -353,20 +362,10 @@ mod tests {
 
     #[test]
     fn two_sides_of_a_plate_are_told_apart() {
-        // a square plate 0.6 wide and 0.05 thick, sampled on its two faces at spacing 0.01
-        let mut points = Vec::new();
-        let mut normals = Vec::new();
-        for i in 0..60 {
-            for j in 0..60 {
-                let (x, y) = (-0.3 + 0.01 * i as f32, -0.3 + 0.01 * j as f32);
-                points.push([x, y, 0.025]);
-                normals.push([0.0, 0.0, 1.0]);
-                points.push([x, y, -0.025]);
-                // the bottom side with the top side's normal: what a field that lost the
-                // plate's inside gives; the votes must call it wrong
-                normals.push([0.0, 0.0, 1.0]);
-            }
-        }
+        // a square plate 0.6 wide and 0.05 thick, sampled on its two faces at spacing 0.01, the
+        // bottom side with the top side's normal: what a field that lost the plate's inside
+        // gives; the votes must call it wrong
+        let (points, normals) = plate(0.05);
         let out = visibility_votes(&points, &normals, 0.01, &VisibilityParams::default());
         for i in 0..points.len() {
             let (x, y) = (points[i][0].abs(), points[i][1].abs());
@@ -381,8 +380,8 @@ mod tests {
         }
     }
 
-    /// The plate of `two_sides_of_a_plate_are_told_apart`, `thickness` thick, with both sides
-    /// given the top side's normal.
+    /// A square plate 0.6 wide and `thickness` thick, its two faces sampled at spacing 0.01
+    /// (top and bottom point alternately), both sides given the top side's normal.
     fn plate(thickness: f32) -> (Vec<[f32; 3]>, Vec<[f32; 3]>) {
         let mut points = Vec::new();
         for i in 0..60 {
