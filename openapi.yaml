@@ -52,7 +52,11 @@ paths:
                   description: |
                     JSON object: `preset` (paper, default, fast, tiny), `tasks` (normals,
                     denoise, mesh) and any FitConfig field as an override. `threads` is set
-                    by the server (`--threads-per-job`).
+                    by the server (`--threads-per-job`). `init_from` (a job id) starts the
+                    fit from that succeeded job's field (its `field.safetensors`, copied
+                    when this job is accepted): for another capture of the same part in the
+                    same frame, with the same architecture (`422 init_from_unavailable`
+                    otherwise).
                   examples: ['{"tasks":["normals","mesh"],"preset":"fast"}']
                 webhook:
                   type: string
@@ -194,7 +198,7 @@ paths:
         required: true
         schema:
           type: string
-          enum: [normals.ply, denoised.ply, mesh.ply, mesh.obj, summary.json]
+          enum: [normals.ply, denoised.ply, mesh.ply, mesh.obj, field.safetensors, summary.json]
     get:
       tags: [jobs]
       operationId: getResult
@@ -205,8 +209,14 @@ paths:
         confidence in [0, 1]: the agreement of the cloud's visibility with each normal's sign
         (0.5 no evidence, towards 1 confirmed, towards 0 contradicted). summary.json records
         orientation_inverted (the whole cloud was turned outward), orientation_flipped
-        (normals the visibility check flipped), mean_confidence and local_fit_points (normals
-        whose direction came from a local plane fit rather than the field).
+        (normals the visibility check flipped), mean_confidence, local_fit_points (normals
+        whose direction came from a local plane fit rather than the field), steps_run
+        (training steps of all rounds together), stop_reason (max_iter, converged or
+        time_budget, for the field's training) and rounds (each round's steps_run, max_iter,
+        stop_reason and convergence checks). field.safetensors is the fitted field (float32
+        tensors layer{l}.weight and layer{l}.bias; its metadata holds the format lgsf-field,
+        the version, the architecture, the normalization of the cloud and its source), which
+        another job can start from with `init_from`.
       responses:
         '200':
           description: The file.
@@ -281,7 +291,7 @@ components:
         `job_finished`; 413 `upload_too_large`, `field_too_large`; 415
         `unsupported_format`, `multipart_required`; 422 `malformed_cloud`,
         `degenerate_cloud`, `too_many_points`, `invalid_params`, `invalid_webhook`,
-        `idempotency_key_reused`; 500 `internal_error`; 503 `queue_full`.
+        `init_from_unavailable`, `idempotency_key_reused`; 500 `internal_error`; 503 `queue_full`.
       content:
         application/problem+json:
           schema: {$ref: '#/components/schemas/Problem'}
@@ -301,15 +311,25 @@ components:
         code: {type: string}
     Progress:
       type: object
-      required: [stage, step, total_steps, loss]
+      required: [stage, step, total_steps, loss, stop_reason]
       additionalProperties: false
       properties:
         stage:
           type: string
           enum: [sampling, fitting, inference, denoising, meshing]
         step: {type: integer, minimum: 0}
-        total_steps: {type: integer, minimum: 0}
+        total_steps:
+          type: integer
+          minimum: 0
+          description: While fitting, the cap (max_iter); a fit that converges or runs out of
+            its time budget stops before it.
         loss: {type: [number, 'null']}
+        stop_reason:
+          description: Null while the field trains; then why its latest round of training
+            ended (converged or time_budget when it stopped before total_steps, max_iter
+            when it ran to the cap), on the last fitting report and every later one.
+          type: [string, 'null']
+          enum: [max_iter, converged, time_budget, null]
     Attempt:
       type: object
       required: [attempt, outcome, error, started_at, ended_at]
@@ -331,6 +351,7 @@ components:
         denoised: {type: string}
         mesh: {type: string}
         mesh_obj: {type: string}
+        field: {type: string}
         summary: {type: string}
     Job:
       type: object

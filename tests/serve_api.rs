@@ -77,6 +77,9 @@ fn upload_poll_events_and_download_every_result() {
     assert!(!mesh.faces.is_empty());
     let summary: Value = serde_json::from_slice(&std::fs::read(fetch("summary")).unwrap()).unwrap();
     assert_eq!(summary["input_points"], 2000);
+    assert_eq!((summary["steps_run"].as_u64(), summary["stop_reason"].as_str()), (Some(60), Some("max_iter")));
+    let field = lgsf_fit::read_field(&fetch("field")).unwrap();
+    assert_eq!(field.provenance["source"], format!("job {id}"));
 
     let (status, body) =
         spec.check_response("get", "/jobs/{id}/results/{name}", client.get(server.url(&format!("/jobs/{id}/results/mesh.obj"))).send().unwrap());
@@ -94,6 +97,64 @@ fn upload_poll_events_and_download_every_result() {
     assert_eq!(served, std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../openapi.yaml")).unwrap());
     let (status, body) = spec.check_response("get", "/jobs/{id}", client.get(server.url("/jobs/nope")).send().unwrap());
     assert_eq!((status, body["code"].as_str()), (404, Some("job_not_found")));
+}
+
+#[test]
+fn a_job_starts_from_another_jobs_field() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let server = TestServer::start(dir.path(), &[]);
+    let spec = Spec::load();
+    let first = submit_ok(&server, sphere_ply(2000, 1), &tiny(60, &["normals"]));
+    let first_id = first["id"].as_str().unwrap().to_owned();
+    wait_status(&server, &first_id, "succeeded", Duration::from_secs(120));
+    let warm_params = |source: &str| {
+        let mut params: Value = serde_json::from_str(&tiny(20, &["normals"])).unwrap();
+        params["init_from"] = source.into();
+        params.to_string()
+    };
+    // a second capture starts from the first job's field, copied when the job is accepted
+    let second = submit_ok(&server, sphere_ply(2000, 2), &warm_params(&first_id));
+    let second_id = second["id"].as_str().unwrap().to_owned();
+    assert_eq!(second["params"]["init_from"], first_id.as_str());
+    let init = dir.path().join("jobs").join(&second_id).join("init.safetensors");
+    assert_eq!(std::fs::read(&init).unwrap(), std::fs::read(dir.path().join("jobs").join(&first_id).join("results/field.safetensors")).unwrap());
+    let done = wait_status(&server, &second_id, "succeeded", Duration::from_secs(120));
+    assert!(done["results"]["field"].is_string(), "{done}");
+
+    // what cannot be started from is a clear 422, and nothing is queued
+    let refused = |params: String, code: &str, words: &str| {
+        let response = submit(&server, sphere_ply(500, 3), "scan.ply", Some(&params), &[]);
+        let (status, body) = spec.check_response("post", "/jobs", response);
+        assert_eq!((status, body["code"].as_str()), (422, Some(code)), "{body}");
+        assert!(body["detail"].as_str().unwrap().contains(words), "{body}");
+    };
+    refused(warm_params("0190a6a4-0000-7000-8000-000000000000"), "init_from_unavailable", "there is no job");
+    let canceled = submit_ok(&server, sphere_ply(500, 4), &endless());
+    let canceled_id = canceled["id"].as_str().unwrap().to_owned();
+    wait_running(&server, &canceled_id);
+    client().post(server.url(&format!("/jobs/{canceled_id}/cancel"))).send().unwrap();
+    wait_status(&server, &canceled_id, "canceled", Duration::from_secs(60));
+    refused(warm_params(&canceled_id), "init_from_unavailable", "has not succeeded (it is canceled)");
+    let mut other_shape: Value = serde_json::from_str(&warm_params(&first_id)).unwrap();
+    other_shape["hidden_width"] = 32.into();
+    refused(other_shape.to_string(), "init_from_unavailable", "configuration asks for 4x32");
+    refused(r#"{"preset": "tiny", "init_from": 7}"#.to_owned(), "invalid_params", "init_from must be a job id");
+    let listed: Value = client().get(server.url("/jobs")).send().unwrap().json().unwrap();
+    assert_eq!(listed["jobs"].as_array().unwrap().len(), 3, "{listed}");
+}
+
+#[test]
+fn the_operators_default_time_budget_ends_a_fit_without_its_own() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let server = TestServer::start(dir.path(), &["--default-time-budget", "1s"]);
+    let job = submit_ok(&server, sphere_ply(2000, 5), &endless());
+    let id = job["id"].as_str().unwrap().to_owned();
+    wait_status(&server, &id, "succeeded", Duration::from_secs(60));
+    let summary: Value = client().get(server.url(&format!("/jobs/{id}/results/summary.json"))).send().unwrap().json().unwrap();
+    assert_eq!((summary["stop_reason"].as_str(), summary["config"]["time_budget_s"].as_f64()), (Some("time_budget"), Some(1.0)));
+    assert!(summary["steps_run"].as_u64().unwrap() < 10_000_000, "{summary}");
 }
 
 #[test]

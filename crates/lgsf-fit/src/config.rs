@@ -128,8 +128,38 @@ pub struct FitConfig {
     pub adam_eps: f64,
     /// Training steps (paper: 20,000).
     pub max_iter: usize,
-    /// Linear warm-up steps before the half-cosine decay (paper: 10,000).
+    /// Linear warm-up steps before the half-cosine decay (paper: 10,000). Given `max_iter`
+    /// without `warm_up`, [`FitConfig::from_params`] scales the preset's warm-up with it.
     pub warm_up: usize,
+    /// Stop once more steps no longer change the answer, with `max_iter` as a cap: after
+    /// `convergence_first` steps (at least the warm-up) and then after every
+    /// `convergence_growth` times as many, the fit is branched and the branch's learning
+    /// rate decays to 0 (half cosine) over `convergence_decay` times the steps so far; when
+    /// the normals of `convergence_probes` fitted points in two successive branches differ by
+    /// less than `convergence_threshold_deg` on average, the last branch is the field
+    /// (BENCHMARKS.md, "Stopping on convergence"). Branch steps count in `steps_run`.
+    pub stop_on_convergence: bool,
+    /// Steps before the first branch (at least 1; the warm-up if longer).
+    pub convergence_first: usize,
+    /// Factor between successive branch points (1.1 to 4).
+    pub convergence_growth: f64,
+    /// Fitted points whose normals the branches are compared on (16 to 100,000).
+    pub convergence_probes: usize,
+    /// Mean angle in degrees (0 to 90) below which two branches agree.
+    pub convergence_threshold_deg: f64,
+    /// Length of a branch's decay as a share of the steps before it (0 to 1].
+    pub convergence_decay: f64,
+    /// Training steps of a fit that starts from an earlier field (`lgsf fit --init-from`, a
+    /// job's `init_from`), for every cloud, in place of `max_iter` and `noisy_max_iter`, with
+    /// the same share of warm-up (BENCHMARKS.md, "Warm starts from an earlier fit").
+    pub warm_start_max_iter: usize,
+    /// Peak learning rate of a fit that starts from an earlier field.
+    pub warm_start_learning_rate: f64,
+    /// Wall-clock seconds for the training steps of all rounds together (none: no limit).
+    /// The step count is chosen from the measured step time (at least 10 steps a round),
+    /// keeping the schedule's decay at the end; the other stages come on top. A fit with a
+    /// budget depends on the machine's speed, so it is not reproducible step for step.
+    pub time_budget_s: Option<f64>,
     /// kappa: neighbours in P u Q aggregated into each normal (Eq. 12; paper 8).
     pub kappa: usize,
     /// theta in degrees for the angular weight of Eq. 12 (paper: 15, i.e. pi/12).
@@ -241,6 +271,15 @@ impl FitConfig {
             adam_eps: 1e-8,
             max_iter: 20_000,
             warm_up: 10_000,
+            stop_on_convergence: false,
+            convergence_first: 2_000,
+            convergence_growth: 1.5,
+            convergence_probes: 1024,
+            convergence_threshold_deg: 1.0,
+            convergence_decay: 0.2,
+            warm_start_max_iter: 20_000,
+            warm_start_learning_rate: 1e-3,
+            time_budget_s: None,
             kappa: 8,
             theta_deg: 15.0,
             noise_adaptive: false,
@@ -316,6 +355,11 @@ impl FitConfig {
             // field's directions.
             local_fit: true,
             noisy_local_fit: false,
+            // From an earlier fit's field, 2,000 steps at a quarter of the rate match or beat a
+            // fit from the sphere on clean and noisy second captures (BENCHMARKS.md, "Warm
+            // starts from an earlier fit").
+            warm_start_max_iter: 2_000,
+            warm_start_learning_rate: 5e-4,
             ..ours.clone()
         };
         match preset {
@@ -326,7 +370,7 @@ impl FitConfig {
             // clouds match the field against the 1, 2 and 4 nearest raw points (K 4): sharper
             // detail over 35,000 steps (BENCHMARKS.md, "K 4 for clean and low-noise clouds").
             Preset::Default => Self { max_iter: 35_000, warm_up: 3_500, knn_k: 4, ..small_batch.clone() },
-            Preset::Fast => Self { max_iter: 8_500, warm_up: 850, ..small_batch },
+            Preset::Fast => Self { max_iter: 8_500, warm_up: 850, warm_start_max_iter: 1_000, ..small_batch },
             Preset::Tiny => Self {
                 hidden_layers: 4,
                 hidden_width: 64,
@@ -336,6 +380,7 @@ impl FitConfig {
                 max_iter: 300,
                 warm_up: 30,
                 learning_rate: 3e-3,
+                warm_start_max_iter: 100,
                 query_pool: 100_000,
                 mesh_resolution: 64,
                 ..ours
@@ -345,7 +390,8 @@ impl FitConfig {
 
     /// Resolves API/CLI parameters: `{"preset": "fast", "tasks": [...], <any field>: value}`.
     /// Starts from the preset (default: `default`), applies every other key as a field
-    /// override, rejects unknown keys and invalid values. A field the noisy profile replaces
+    /// override, rejects unknown keys and invalid values. `max_iter` given without `warm_up`
+    /// scales the preset's warm-up by the same factor. A field the noisy profile replaces
     /// (`max_iter`, `knn_k`, `kappa`, `theta_deg`, `denoise_rounds`, `orient_by_visibility`,
     /// `orientation_evidence`, `orientation_threshold`), given without its `noisy_*`
     /// counterpart, sets both: an explicit value is meant for every cloud.
@@ -360,8 +406,14 @@ impl FitConfig {
             Some(serde_json::Value::String(s)) => s.parse()?,
             Some(other) => return Err(ConfigError(format!("preset must be a string, got {other}"))),
         };
-        let mut merged = serde_json::to_value(Self::preset(preset)).expect("config serializes");
+        let base = Self::preset(preset);
+        let mut merged = serde_json::to_value(&base).expect("config serializes");
         let target = merged.as_object_mut().expect("config is an object");
+        // a cap given alone keeps the preset's share of warm-up steps
+        if let (Some(max_iter), false) = (obj.get("max_iter").and_then(serde_json::Value::as_u64), obj.contains_key("warm_up")) {
+            let warm_up = (base.warm_up as f64 * max_iter as f64 / base.max_iter as f64).round() as u64;
+            target.insert("warm_up".into(), warm_up.min(max_iter).into());
+        }
         for (key, value) in obj {
             if key == "preset" {
                 continue;
@@ -404,6 +456,23 @@ impl FitConfig {
         }
         if self.warm_up > self.max_iter {
             return fail("warm_up must not exceed max_iter");
+        }
+        let convergence_ok = self.convergence_first >= 1
+            && (1.1..=4.0).contains(&self.convergence_growth)
+            && (16..=100_000).contains(&self.convergence_probes)
+            && self.convergence_threshold_deg > 0.0
+            && self.convergence_threshold_deg <= 90.0
+            && self.convergence_decay > 0.0
+            && self.convergence_decay <= 1.0;
+        if !convergence_ok {
+            return fail("convergence_first must be at least 1, convergence_growth in [1.1, 4], convergence_probes in 16..=100000, convergence_threshold_deg in (0, 90] and convergence_decay in (0, 1]");
+        }
+        let warm_ok = self.warm_start_max_iter >= 1 && self.warm_start_learning_rate > 0.0 && self.warm_start_learning_rate < 1.0;
+        if !warm_ok {
+            return fail("warm_start_max_iter must be at least 1 and warm_start_learning_rate in (0, 1)");
+        }
+        if self.time_budget_s.is_some_and(|s| !(s > 0.0 && s.is_finite())) {
+            return fail("time_budget_s must be a positive number of seconds");
         }
         if !(self.learning_rate > 0.0 && self.learning_rate < 1.0) {
             return fail("learning_rate must be in (0, 1)");
@@ -478,6 +547,14 @@ impl FitConfig {
         }
     }
 
+    /// The configuration of a fit that starts from an earlier field: `warm_start_max_iter`
+    /// steps, the warm-up's share of them kept, peak rate `warm_start_learning_rate`.
+    pub fn warm_started(&self) -> Self {
+        let max_iter = self.warm_start_max_iter;
+        let warm_up = ((self.warm_up as f64 * max_iter as f64 / self.max_iter as f64).round() as usize).min(max_iter);
+        Self { max_iter, warm_up, learning_rate: self.warm_start_learning_rate, ..self.clone() }
+    }
+
     /// True when `task` is requested.
     pub fn wants(&self, task: Task) -> bool {
         self.tasks.contains(&task)
@@ -510,6 +587,7 @@ mod tests {
         assert!(err.0.contains("max_iters"), "{err}");
         assert!(FitConfig::from_params(&serde_json::json!({"preset": "slow"})).is_err());
         assert!(FitConfig::from_params(&serde_json::json!({"max_iter": 0})).is_err());
+        assert!(FitConfig::from_params(&serde_json::json!({"max_iter": 100, "warm_up": 200})).is_err());
         assert!(FitConfig::from_params(&serde_json::json!({"tasks": ["paint"]})).is_err());
         assert!(FitConfig::from_params(&serde_json::json!({"raw_distance_weight": -0.1})).is_err());
         assert!(FitConfig::from_params(&serde_json::json!({"lambda_d": -1.0})).is_err());
@@ -546,6 +624,50 @@ mod tests {
         assert!(FitConfig::from_params(&serde_json::json!({"noisy_threshold": 1.5})).is_err());
         assert!(FitConfig::from_params(&serde_json::json!({"noisy_denoise_rounds": 11})).is_err());
         assert!(FitConfig::from_params(&serde_json::json!({"denoise_rounds": 10})).is_ok());
+    }
+
+    #[test]
+    fn a_cap_given_alone_shrinks_the_warm_up_with_it() {
+        let c = FitConfig::from_params(&serde_json::json!({"preset": "fast", "max_iter": 300})).unwrap();
+        assert_eq!((c.max_iter, c.warm_up), (300, 30), "fast warms up over 10% of its steps");
+        let c = FitConfig::from_params(&serde_json::json!({"max_iter": 70_000})).unwrap();
+        assert_eq!(c.warm_up, 7_000);
+        let c = FitConfig::from_params(&serde_json::json!({"max_iter": 300, "warm_up": 5})).unwrap();
+        assert_eq!(c.warm_up, 5, "an explicit warm-up is kept");
+        let c = FitConfig::from_params(&serde_json::json!({"preset": "tiny", "max_iter": 1})).unwrap();
+        assert_eq!((c.max_iter, c.warm_up), (1, 0));
+    }
+
+    #[test]
+    fn a_warm_start_runs_its_own_short_schedule() {
+        let c = FitConfig::preset(Preset::Default);
+        for config in [c.clone(), c.adapted_to_noise(1.0)] {
+            let warm = config.warm_started();
+            assert_eq!((warm.max_iter, warm.warm_up, warm.learning_rate), (2_000, 200, 5e-4), "clean and noisy alike");
+        }
+        assert_eq!(FitConfig::preset(Preset::Fast).warm_started().max_iter, 1_000);
+        let paper = FitConfig::paper();
+        let warm = paper.warm_started();
+        assert_eq!((warm.max_iter, warm.warm_up, warm.learning_rate), (paper.max_iter, paper.warm_up, paper.learning_rate), "the paper's schedule is kept");
+        assert!(FitConfig::from_params(&serde_json::json!({"warm_start_max_iter": 0})).is_err());
+        assert!(FitConfig::from_params(&serde_json::json!({"warm_start_learning_rate": 0.0})).is_err());
+    }
+
+    #[test]
+    fn convergence_and_budget_settings_are_checked() {
+        let c = FitConfig::from_params(&serde_json::json!({"stop_on_convergence": true, "time_budget_s": 30.0})).unwrap();
+        assert!(c.stop_on_convergence && c.time_budget_s == Some(30.0));
+        for bad in [
+            serde_json::json!({"convergence_first": 0}),
+            serde_json::json!({"convergence_growth": 1.0}),
+            serde_json::json!({"convergence_probes": 8}),
+            serde_json::json!({"convergence_threshold_deg": 0.0}),
+            serde_json::json!({"convergence_decay": 1.5}),
+            serde_json::json!({"time_budget_s": 0.0}),
+            serde_json::json!({"time_budget_s": -3.0}),
+        ] {
+            assert!(FitConfig::from_params(&bad).is_err(), "{bad}");
+        }
     }
 
     #[test]

@@ -8,6 +8,7 @@
 //! cancellation is a shared flag checked every training step.
 
 mod config;
+mod convergence;
 mod linalg;
 pub mod bench;
 mod inference;
@@ -20,8 +21,11 @@ mod progress;
 pub mod train;
 #[cfg(test)]
 mod reference_tests;
+mod stored_field;
 
 pub use config::{ConfigError, FitConfig, Preset, SignEvidence, Task};
+pub use convergence::{ProbeChange, StopReason};
+pub use stored_field::{field_from_bytes, field_to_bytes, read_field, FieldError, StoredField, FIELD_FILE, FIELD_FORMAT, FIELD_VERSION};
 pub use progress::{CancelToken, Progress, ProgressFn, Stage};
 
 use lgsf_io::{PointCloud, TriangleMesh};
@@ -42,6 +46,9 @@ pub enum FitError {
     /// Writing artifacts failed.
     #[error("writing results: {0}")]
     Io(#[from] std::io::Error),
+    /// The field to start from cannot be used for this fit.
+    #[error("the initial field: {0}")]
+    Init(#[from] FieldError),
 }
 
 /// Everything a fit produced, in the input's coordinates and order.
@@ -56,6 +63,9 @@ pub struct FitOutput {
     pub denoised: Option<PointCloud>,
     /// The zero level set (task `mesh`).
     pub mesh: Option<TriangleMesh>,
+    /// The fitted field (of the first round, the one normals and mesh come from), written as
+    /// `field.safetensors` for later fits to start from.
+    pub field: StoredField,
     /// Sizes, configuration, timings and final losses.
     pub summary: FitSummary,
 }
@@ -84,12 +94,31 @@ pub struct FitSummary {
     /// Normals whose direction came from a local plane fit instead of the field
     /// (`FitConfig::local_fit`); the other `input_points - local_fit_points` are the field's.
     pub local_fit_points: usize,
+    /// Training steps run, all rounds together (the field and every denoising refit).
+    pub steps_run: usize,
+    /// Why the field's training (the first round) ended.
+    pub stop_reason: StopReason,
+    /// Each round of training: the field, then every denoising refit.
+    pub rounds: Vec<TrainingRound>,
     /// The configuration used (after the noisy profile, if applied).
     pub config: FitConfig,
     /// Seconds per stage, in order.
     pub stage_seconds: Vec<(Stage, f64)>,
     /// Loss terms averaged over the last steps of the final round.
     pub final_loss: LossTerms,
+}
+
+/// One round of training: the steps it ran, its cap, why it ended and its convergence checks.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TrainingRound {
+    /// Steps run.
+    pub steps_run: usize,
+    /// The cap (`max_iter`, after the noisy profile).
+    pub max_iter: usize,
+    /// Why it ended.
+    pub stop_reason: StopReason,
+    /// The convergence checks (`FitConfig::stop_on_convergence`), in order.
+    pub probe_changes: Vec<ProbeChange>,
 }
 
 /// The loss terms of one step (or their average over several).
@@ -117,7 +146,24 @@ pub fn fit(
     progress: ProgressFn<'_>,
     cancel: &CancelToken,
 ) -> Result<FitOutput, FitError> {
+    fit_from(cloud, config, None, progress, cancel)
+}
+
+/// [`fit`], with every round of training starting from `init` (a field of an earlier fit,
+/// of the configuration's architecture) instead of the initial sphere. The cloud is fitted in
+/// the field's frame, so it must lie where the field's cloud lay: its bounding box centred
+/// within a quarter of the field's extent and of 2/3 to 3/2 times its size.
+pub fn fit_from(
+    cloud: &PointCloud,
+    config: &FitConfig,
+    init: Option<&StoredField>,
+    progress: ProgressFn<'_>,
+    cancel: &CancelToken,
+) -> Result<FitOutput, FitError> {
     config.validate()?;
+    if let Some(init) = init {
+        init.check_architecture(config)?;
+    }
     lgsf_io::validate_cloud(cloud, "input").map_err(|e| FitError::InvalidInput(e.to_string()))?;
     let threads = if config.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { config.threads };
     let pool = rayon::ThreadPoolBuilder::new()
@@ -125,7 +171,7 @@ pub fn fit(
         .thread_name(|i| format!("lgsf-fit-{i}"))
         .build()
         .map_err(|e| FitError::Io(std::io::Error::other(e)))?;
-    pool.install(|| pipeline::run(cloud, config, progress, cancel))
+    pool.install(|| pipeline::run(cloud, config, init, progress, cancel))
 }
 
 /// Name of the `normals.ply` vertex property that holds [`FitOutput::confidence`] (an input
@@ -144,9 +190,15 @@ pub struct Artifact {
 /// Writes the results of a fit into `dir` (created if missing): `normals.ply` (the input
 /// cloud with its other properties, the fitted normals and their `confidence`),
 /// `denoised.ply`, `mesh.ply` (+ `mesh.obj` when `config.mesh_obj`) for the requested tasks,
-/// and `summary.json`.
+/// `field.safetensors` (the fitted field; its metadata names `source`, e.g. the input file or
+/// the job, this build and the steps run) and `summary.json`.
 /// Each file is written to a temporary name, fsynced and renamed into place.
-pub fn write_artifacts(input: &PointCloud, output: &FitOutput, dir: &std::path::Path) -> std::io::Result<Vec<Artifact>> {
+pub fn write_artifacts(
+    input: &PointCloud,
+    output: &FitOutput,
+    source: &str,
+    dir: &std::path::Path,
+) -> std::io::Result<Vec<Artifact>> {
     std::fs::create_dir_all(dir)?;
     let mut written = Vec::new();
     let mut write = |name: &str, body: &dyn Fn(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>| -> std::io::Result<()> {
@@ -175,6 +227,14 @@ pub fn write_artifacts(input: &PointCloud, output: &FitOutput, dir: &std::path::
             write("mesh.obj", &|w| lgsf_io::write_mesh_obj(w, mesh))?;
         }
     }
+    let provenance = std::collections::BTreeMap::from([
+        ("source".to_owned(), source.to_owned()),
+        ("created_by".to_owned(), format!("lgsf {}", env!("CARGO_PKG_VERSION"))),
+        ("steps_run".to_owned(), output.summary.steps_run.to_string()),
+        ("input_points".to_owned(), output.summary.input_points.to_string()),
+    ]);
+    let field = field_to_bytes(&output.field.net, &output.field.normalization, &provenance).map_err(std::io::Error::other)?;
+    write(FIELD_FILE, &|w| std::io::Write::write_all(w, &field))?;
     write("summary.json", &|w| {
         serde_json::to_writer_pretty(&mut *w, &output.summary)?;
         std::io::Write::write_all(w, b"\n")

@@ -38,6 +38,30 @@ pub struct Architecture {
     pub skip: usize,
 }
 
+/// Parameters of a network of `arch`.
+pub fn parameter_count(arch: Architecture) -> usize {
+    layout(arch).1
+}
+
+/// The linear layers of `arch` and the length of its flat parameter vector.
+fn layout(arch: Architecture) -> (Vec<Layer>, usize) {
+    let mut layers = Vec::with_capacity(arch.hidden + 1);
+    let mut offset = 0;
+    for l in 0..=arch.hidden {
+        let inputs = if l == 0 { 3 } else { arch.width };
+        let outputs = if l == arch.hidden {
+            1
+        } else if arch.skip > 0 && l + 1 == arch.skip {
+            arch.width - 3
+        } else {
+            arch.width
+        };
+        layers.push(Layer { inputs, outputs, weights: offset, bias: offset + inputs * outputs });
+        offset += inputs * outputs + outputs;
+    }
+    (layers, offset)
+}
+
 /// The network: its architecture and its flat parameter vector.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Mlp {
@@ -52,21 +76,8 @@ impl Mlp {
     /// N(0, sqrt 2 / sqrt out), zero biases, last layer N(-sqrt(pi)/sqrt(in), 1e-4) with bias
     /// `radius` (positive inside).
     pub fn new(arch: Architecture, radius: f32, rng: &mut impl Rng) -> Self {
-        let mut layers = Vec::with_capacity(arch.hidden + 1);
-        let mut offset = 0;
-        for l in 0..=arch.hidden {
-            let inputs = if l == 0 { 3 } else { arch.width };
-            let outputs = if l == arch.hidden {
-                1
-            } else if arch.skip > 0 && l + 1 == arch.skip {
-                arch.width - 3
-            } else {
-                arch.width
-            };
-            layers.push(Layer { inputs, outputs, weights: offset, bias: offset + inputs * outputs });
-            offset += inputs * outputs + outputs;
-        }
-        let mut params = vec![0.0f32; offset];
+        let (layers, count) = layout(arch);
+        let mut params = vec![0.0f32; count];
         for (l, layer) in layers.iter().enumerate() {
             let (mean, std) = if l == arch.hidden {
                 (-(std::f64::consts::PI.sqrt()) / (layer.inputs as f64).sqrt(), 1e-4)
@@ -82,6 +93,24 @@ impl Mlp {
             }
         }
         Self { arch, layers, params }
+    }
+
+    /// A network of `arch` with the given flat parameters (layer by layer, weights then
+    /// bias); `None` when their number does not fit the architecture.
+    pub fn from_params(arch: Architecture, params: Vec<f32>) -> Option<Self> {
+        let (layers, count) = layout(arch);
+        (params.len() == count).then_some(Self { arch, layers, params })
+    }
+
+    /// Per linear layer, in order: (outputs, inputs) of its row-major weight matrix.
+    pub fn layer_shapes(&self) -> Vec<(usize, usize)> {
+        self.layers.iter().map(|l| (l.outputs, l.inputs)).collect()
+    }
+
+    /// The weights (outputs x inputs, row-major) and the bias of linear layer `l`.
+    pub fn layer_params(&self, l: usize) -> (&[f32], &[f32]) {
+        let layer = self.layers[l];
+        (&self.params[layer.weights..layer.bias], &self.params[layer.bias..layer.bias + layer.outputs])
     }
 
     /// The architecture.
@@ -332,7 +361,7 @@ fn build_skip_input(dst: &mut [f32], prev: &[f32], x: &[f32], inner: usize, m: u
 }
 
 /// Preallocated buffers for batches of up to `capacity` points of one architecture.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Workspace {
     capacity: usize,
     rows: usize,

@@ -1,12 +1,13 @@
 //! One fit from input cloud to outputs: normalization, query sampling, training, normal
 //! inference, denoising rounds and mesh extraction, with stage timings and progress.
 
+use crate::convergence::{ConvergenceParams, ConvergenceWatch, StopReason, TrainingPlan};
 use crate::inference::{aggregate_normals, project_points, sample_field, Aggregation, FieldSample, EVAL_CHUNK};
 use crate::local_directions::{take_resolved_planes, LocalFitParams};
 use crate::network::{Mlp, Workspace};
 use crate::orientation::{check_orientation, OrientationCheck, OrientationParams};
-use crate::train::{learning_rate, Trainer, TrainingSet};
-use crate::{CancelToken, FitConfig, FitError, FitOutput, FitSummary, LossTerms, Progress, ProgressFn, SignEvidence, Stage, Task};
+use crate::train::{Schedule, Trainer, TrainingSet};
+use crate::{CancelToken, FitConfig, FitError, FitOutput, FitSummary, LossTerms, Progress, ProgressFn, SignEvidence, Stage, StoredField, Task, TrainingRound};
 use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, local_planes, noise_ratio, GridSpec, Normalization, PointIndex, QuerySampling, NOISE_NEIGHBOURS, NOISE_SAMPLES};
 use lgsf_io::{PointCloud, TriangleMesh};
 use rand::seq::index::sample;
@@ -25,12 +26,16 @@ struct FittedField {
     query_set_size: usize,
     /// Loss terms averaged over the last steps.
     final_loss: LossTerms,
+    /// How the training went.
+    round: TrainingRound,
 }
 
 /// Stage timer that also reports stage boundaries.
 struct Stages<'a> {
     progress: ProgressFn<'a>,
     seconds: Vec<(Stage, f64)>,
+    /// Why the latest round of training ended, carried by every report after it.
+    stop: Option<StopReason>,
 }
 
 impl Stages<'_> {
@@ -45,8 +50,13 @@ impl Stages<'_> {
         Ok(out)
     }
 
+    /// Seconds spent in `stage` so far.
+    fn spent(&self, stage: Stage) -> f64 {
+        self.seconds.iter().find(|(s, _)| *s == stage).map_or(0.0, |(_, secs)| *secs)
+    }
+
     fn report(&self, stage: Stage, step: u64, total_steps: u64, loss: Option<f64>) {
-        (self.progress)(&Progress { stage, step, total_steps, loss });
+        (self.progress)(&Progress { stage, step, total_steps, loss, stop_reason: self.stop });
     }
 }
 
@@ -59,16 +69,24 @@ fn check(cancel: &CancelToken) -> Result<(), FitError> {
 }
 
 /// Runs a whole fit on the current rayon pool.
-pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, progress: ProgressFn<'_>, cancel: &CancelToken) -> Result<FitOutput, FitError> {
+pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredField>, progress: ProgressFn<'_>, cancel: &CancelToken) -> Result<FitOutput, FitError> {
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-    let mut stages = Stages { progress, seconds: Vec::new() };
-    let norm = Normalization::from_points(&cloud.positions);
+    let mut stages = Stages { progress, seconds: Vec::new(), stop: None };
+    let own = Normalization::from_points(&cloud.positions);
+    let norm = match init {
+        Some(init) => frame_of(init, &own)?,
+        None => own,
+    };
+    let init = init.map(|f| &f.net);
     let unit = norm.apply_all(&cloud.positions);
     let input = FitInput::new(&unit, config, &mut stages, &mut rng)?;
     // measured on the points the field is fitted to, so at the spacing the fit sees
     let noise_ratio = noise_ratio(&input.points, &input.index, NOISE_NEIGHBOURS, NOISE_SAMPLES);
     let config = &config.adapted_to_noise(noise_ratio);
-    let field = fit_field(input, config, &mut stages, cancel, &mut rng)?;
+    let config = &if init.is_some() { config.warm_started() } else { config.clone() };
+    let training_rounds = 1 + if config.wants(Task::Denoise) { config.denoise_rounds } else { 0 };
+    let field = fit_field(input, config, init, training_rounds, &mut stages, cancel, &mut rng)?;
+    let mut training = vec![field.round.clone()];
     let query_points = field.query_set_size;
     let fit_points = field.points.len();
     let final_loss = field.final_loss;
@@ -90,7 +108,8 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, progress: ProgressFn<'
         stages.report(Stage::Denoising, 1, rounds, None);
         for round in 1..rounds {
             let input = FitInput::new(&points, config, &mut stages, &mut rng)?;
-            let refit = fit_field(input, config, &mut stages, cancel, &mut rng)?;
+            let refit = fit_field(input, config, init, training_rounds - round as usize, &mut stages, cancel, &mut rng)?;
+            training.push(refit.round.clone());
             let (sample, n_in) = stages.run(Stage::Inference, |_| Ok(infer(&refit, &points, config)))?;
             points = project_points(&points, &sample.f, &n_in);
             current_normals = stages.run(Stage::Inference, |_| Ok(oriented_outward(&points, &n_in, config).normals))?;
@@ -117,7 +136,9 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, progress: ProgressFn<'
     };
 
     let mean_confidence = orientation.confidence.iter().map(|&c| f64::from(c)).sum::<f64>() / orientation.confidence.len().max(1) as f64;
+    let field = StoredField { net: field.net, normalization: norm, provenance: Default::default() };
     Ok(FitOutput {
+        field,
         normals,
         confidence: orientation.confidence,
         denoised,
@@ -132,11 +153,29 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, progress: ProgressFn<'
             orientation_flipped: orientation.flipped,
             local_fit_points,
             mean_confidence,
+            steps_run: training.iter().map(|r| r.steps_run).sum(),
+            stop_reason: training[0].stop_reason,
+            rounds: training,
             config: config.clone(),
             stage_seconds: stages.seconds,
             final_loss,
         },
     })
+}
+
+/// The frame a cloud whose own normalization is `own` is fitted in when it starts from
+/// `init`: the field's, when the cloud lies where the field's cloud lay.
+fn frame_of(init: &StoredField, own: &Normalization) -> Result<Normalization, FitError> {
+    let field = init.normalization;
+    let offset = (0..3).map(|a| (own.center[a] - field.center[a]).abs()).fold(0.0, f64::max) / field.scale;
+    let ratio = own.scale / field.scale;
+    if offset <= 0.25 && (2.0 / 3.0..=1.5).contains(&ratio) {
+        Ok(field)
+    } else {
+        Err(FitError::InvalidInput(format!(
+            "the cloud does not lie where the initial field's cloud lay (its centre is {offset:.2} of the field's extent away, its size {ratio:.2} times the field's; at most 0.25 and 2/3 to 3/2)"
+        )))
+    }
 }
 
 /// The points a field is fitted to (at most `max_fit_points` of the cloud) and their index.
@@ -163,8 +202,18 @@ impl FitInput {
     }
 }
 
-/// Builds Q and trains a fresh network on `input` (the Sampling stage began in [`FitInput::new`]).
-fn fit_field(input: FitInput, config: &FitConfig, stages: &mut Stages<'_>, cancel: &CancelToken, rng: &mut ChaCha8Rng) -> Result<FittedField, FitError> {
+/// Builds Q and trains a network on `input` (the Sampling stage began in [`FitInput::new`]),
+/// from `init` when given, else from the initial sphere; `rounds_left` counts this round and
+/// those after it, which share what is left of `config.time_budget_s`.
+fn fit_field(
+    input: FitInput,
+    config: &FitConfig,
+    init: Option<&Mlp>,
+    rounds_left: usize,
+    stages: &mut Stages<'_>,
+    cancel: &CancelToken,
+    rng: &mut ChaCha8Rng,
+) -> Result<FittedField, FitError> {
     let FitInput { points: fit_points, index } = input;
     let queries = stages.run(Stage::Sampling, |st| {
         let params = QuerySampling { dis_k: config.dis_k, scale_base: config.query_scale, pool: config.query_pool, knn_k: config.knn_k };
@@ -173,33 +222,106 @@ fn fit_field(input: FitInput, config: &FitConfig, stages: &mut Stages<'_>, cance
         Ok(queries)
     })?;
     check(cancel)?;
+    let budget = config.time_budget_s.map(|total| (total - stages.spent(Stage::Fitting)).max(0.0) / rounds_left.max(1) as f64);
+    stages.stop = None;
     stages.run(Stage::Fitting, move |st| {
         let set = TrainingSet { points: &fit_points, queries: &queries.queries, knn: &queries.knn, knn_k: queries.knn_k };
         let mut trainer = Trainer::new(config, rng);
+        if let Some(init) = init {
+            trainer.net.params.copy_from_slice(&init.params);
+        }
+        let mut plan = TrainingPlan::new(config, budget);
+        // probes and branches draw from their own streams, so the main line's steps are the
+        // same with or without them
+        let mut side_rng = ChaCha8Rng::seed_from_u64(config.seed ^ SIDE_SEED);
+        let mut watch = config
+            .stop_on_convergence
+            .then(|| ConvergenceWatch::new(&trainer.net, &fit_points, config.convergence_probes, ConvergenceParams::of(config), &mut side_rng));
         let total = config.max_iter as u64;
         let tail = (config.max_iter / 10).clamp(1, 100);
-        let mut tail_sum = LossTerms::default();
+        let mut recent = RecentLosses::new(tail);
         st.report(Stage::Fitting, 0, total, None);
-        for t in 0..config.max_iter {
+        let (mut t, mut branch_steps, mut converged) = (0, 0, false);
+        while t < plan.end() && !converged {
             check(cancel)?;
-            let lr = learning_rate(t, config.learning_rate, config.warm_up, config.max_iter);
-            let terms = trainer.step(&set, lr, rng);
-            if !terms.total.is_finite() {
-                return Err(FitError::InvalidInput(format!("training diverged at step {t} (loss {})", terms.total)));
+            let terms = checked(trainer.step(&set, plan.rate(t), rng), t)?;
+            recent.push(terms);
+            t += 1;
+            plan.after_step(t);
+            if let Some((watch, len)) = watch.as_mut().and_then(|w| w.branch_due(t).map(|len| (w, len))) {
+                if plan.has_room_for(t, len) {
+                    // a copy of the fit, decayed from the current rate to 0 over `len` steps
+                    let (mut branch, mut branch_recent) = (trainer.clone(), RecentLosses::new(tail));
+                    let decay = Schedule::new(plan.rate(t), 0, len);
+                    for i in 0..len {
+                        check(cancel)?;
+                        branch_recent.push(checked(branch.step(&set, decay.rate(i), &mut side_rng), t)?);
+                    }
+                    branch_steps += len;
+                    if watch.judge(&branch.net, t, len) {
+                        (trainer, recent, converged) = (branch, branch_recent, true);
+                    }
+                }
             }
-            if t + tail >= config.max_iter {
-                tail_sum = add_terms(tail_sum, terms, 1.0 / tail as f64);
-            }
-            if (t + 1) % config.progress_every == 0 || t + 1 == config.max_iter {
-                st.report(Stage::Fitting, t as u64 + 1, total, Some(terms.total));
+            if t % config.progress_every == 0 && t < plan.end() && !converged {
+                st.report(Stage::Fitting, (t + branch_steps) as u64, total, Some(terms.total));
             }
         }
+        let stop_reason = if converged { StopReason::Converged } else { plan.reason() };
+        let steps_run = t + branch_steps;
+        st.stop = Some(stop_reason);
+        st.report(Stage::Fitting, steps_run as u64, total, recent.last().map(|l| l.total));
+        let final_loss = recent.mean();
         let query_set_size = queries.queries.len();
         let mut first_copy = queries.queries;
         first_copy.truncate(fit_points.len());
-        Ok(FittedField { net: trainer.net, points: fit_points, queries: first_copy, query_set_size, final_loss: tail_sum })
+        let probe_changes = watch.map(|w| w.history).unwrap_or_default();
+        let round = TrainingRound { steps_run, max_iter: config.max_iter, stop_reason, probe_changes };
+        Ok(FittedField { net: trainer.net, points: fit_points, queries: first_copy, query_set_size, final_loss, round })
     })
 }
+
+/// The loss terms of the last few steps of a line of training.
+struct RecentLosses {
+    terms: std::collections::VecDeque<LossTerms>,
+    keep: usize,
+}
+
+impl RecentLosses {
+    /// Keeps the last `keep` (at least 1).
+    fn new(keep: usize) -> Self {
+        Self { terms: std::collections::VecDeque::with_capacity(keep.max(1)), keep: keep.max(1) }
+    }
+
+    fn push(&mut self, terms: LossTerms) {
+        if self.terms.len() == self.keep {
+            self.terms.pop_front();
+        }
+        self.terms.push_back(terms);
+    }
+
+    fn last(&self) -> Option<&LossTerms> {
+        self.terms.back()
+    }
+
+    /// Their mean, summed in order (zero terms when none were kept).
+    fn mean(&self) -> LossTerms {
+        let w = 1.0 / self.terms.len().max(1) as f64;
+        self.terms.iter().fold(LossTerms::default(), |acc, &l| add_terms(acc, l, w))
+    }
+}
+
+/// The loss terms of step `t`, or why training cannot go on.
+fn checked(terms: LossTerms, t: usize) -> Result<LossTerms, FitError> {
+    if terms.total.is_finite() {
+        Ok(terms)
+    } else {
+        Err(FitError::InvalidInput(format!("training diverged at step {t} (loss {})", terms.total)))
+    }
+}
+
+/// Mixed into the seed for the random stream of the convergence probes and branches.
+const SIDE_SEED: u64 = 0x5052_4f42_4553;
 
 fn add_terms(a: LossTerms, b: LossTerms, w: f64) -> LossTerms {
     LossTerms { sd: a.sd + w * b.sd, v: a.v + w * b.v, d: a.d + w * b.d, n: a.n + w * b.n, raw_distance: a.raw_distance + w * b.raw_distance, total: a.total + w * b.total }

@@ -1,5 +1,6 @@
 //! Progress reporting and cooperative cancellation for a running fit.
 
+use crate::StopReason;
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -20,7 +21,8 @@ pub enum Stage {
     Meshing,
 }
 
-/// One progress report: stage, step within the stage and the latest total loss while fitting.
+/// One progress report: stage, step within the stage, the latest total loss while fitting
+/// and, once training ended, why.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Progress {
     /// Current stage.
@@ -31,6 +33,10 @@ pub struct Progress {
     pub total_steps: u64,
     /// Latest total training loss (fitting stage only).
     pub loss: Option<f64>,
+    /// Set once a round of training has ended, on its last fitting report and every later
+    /// report: `converged` or `time_budget` when it stopped before `total_steps`.
+    #[serde(default)]
+    pub stop_reason: Option<StopReason>,
 }
 
 /// A callback receiving progress reports; called from the fitting thread.

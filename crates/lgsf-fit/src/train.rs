@@ -22,6 +22,57 @@ pub fn learning_rate(t: usize, base: f64, warm_up: usize, max_iter: usize) -> f6
     }
 }
 
+/// The learning rates of one fit: [`learning_rate`] up to a cap, which a fit may bring
+/// forward once (it converged, or its time ran short): from then on a half cosine from the
+/// rate it had down to 0 at the new end.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Schedule {
+    base: f64,
+    warm_up: usize,
+    max_iter: usize,
+    /// (first step of the final decay, the rate it starts from, steps it lasts).
+    decay: Option<(usize, f64, usize)>,
+}
+
+impl Schedule {
+    /// Warm-up over `warm_up` steps to `base`, half cosine to 0 at `max_iter`.
+    pub fn new(base: f64, warm_up: usize, max_iter: usize) -> Self {
+        Self { base, warm_up, max_iter, decay: None }
+    }
+
+    /// The rate of step `t`.
+    pub fn rate(&self, t: usize) -> f64 {
+        match self.decay {
+            Some((start, from, len)) if t >= start => {
+                let progress = ((t - start) as f64 / len as f64).min(1.0);
+                from * 0.5 * (1.0 + (std::f64::consts::PI * progress).cos())
+            }
+            _ => learning_rate(t, self.base, self.warm_up, self.max_iter),
+        }
+    }
+
+    /// Steps the fit runs: the cap, or where the final decay ends.
+    pub fn end(&self) -> usize {
+        self.decay.map_or(self.max_iter, |(start, _, len)| start + len)
+    }
+
+    /// Whether the final decay has begun (or was brought forward) by step `t`.
+    pub fn is_decaying(&self, t: usize) -> bool {
+        self.decay.is_some_and(|(start, _, _)| t >= start)
+    }
+
+    /// Ends the fit `len` steps after step `t` (the next step to run) with a half cosine from
+    /// the current rate, unless the schedule already ends sooner. Returns whether it did.
+    pub fn finish_after(&mut self, t: usize, len: usize) -> bool {
+        let len = len.max(1);
+        if self.decay.is_some() || t + len >= self.end() {
+            return false;
+        }
+        self.decay = Some((t, self.rate(t), len));
+        true
+    }
+}
+
 /// Adam state for a flat parameter vector.
 #[derive(Debug, Clone)]
 pub struct Adam {
@@ -77,7 +128,9 @@ pub struct TrainingSet<'a> {
     pub knn_k: usize,
 }
 
-/// The network, its optimizer and every per-step buffer.
+/// The network, its optimizer and every per-step buffer (a clone continues the same fit
+/// independently).
+#[derive(Clone)]
 pub struct Trainer {
     /// The network being fitted.
     pub net: Mlp,
@@ -264,6 +317,24 @@ mod tests {
         assert!((learning_rate(10, 1e-3, 10, 100) - 1e-3).abs() < 1e-12);
         assert!((learning_rate(55, 1e-3, 10, 100) - 0.5e-3).abs() < 1e-12);
         assert!(learning_rate(100, 1e-3, 10, 100).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_schedule_brought_forward_decays_from_its_current_rate() {
+        let mut s = Schedule::new(1e-3, 10, 100);
+        assert_eq!(s.end(), 100);
+        assert!((0..100).all(|t| s.rate(t) == learning_rate(t, 1e-3, 10, 100)), "unchanged until brought forward");
+        let at_40 = s.rate(40);
+        assert!(s.finish_after(40, 20));
+        assert_eq!(s.end(), 60);
+        assert!((s.rate(39) - learning_rate(39, 1e-3, 10, 100)).abs() < 1e-15, "earlier steps keep their rates");
+        assert!((s.rate(40) - at_40).abs() < 1e-15, "the decay starts where the cosine was");
+        assert!((s.rate(50) - at_40 * 0.5).abs() < 1e-12, "halfway down after half the decay");
+        assert!(s.rate(60).abs() < 1e-15 && s.is_decaying(45) && !s.is_decaying(39));
+        assert!(!s.finish_after(45, 5), "brought forward once only");
+        let mut late = Schedule::new(1e-3, 10, 100);
+        assert!(!late.finish_after(90, 20), "never past the cap");
+        assert_eq!(late.end(), 100);
     }
 
     #[test]

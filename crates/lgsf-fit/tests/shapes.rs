@@ -1,7 +1,7 @@
 //! Short real fits on shapes with analytic normals, sampled and noised here: orientation,
 //! accuracy, denoising, mesh topology, determinism.
 
-use lgsf_fit::{fit, CancelToken, FitConfig, FitError, Preset, Progress, Stage, Task};
+use lgsf_fit::{field_from_bytes, field_to_bytes, fit, fit_from, CancelToken, FitConfig, FitError, Preset, Progress, Stage, StopReason, Task};
 use lgsf_geom::{normal_errors, topology};
 use lgsf_io::PointCloud;
 use rand::{Rng, SeedableRng};
@@ -188,6 +188,95 @@ fn same_seed_and_threads_give_identical_output() {
     assert_eq!(a.normals, b.normals);
     let other = fit(&cloud, &FitConfig { seed: 9, ..c }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
     assert_ne!(a.normals, other.normals);
+}
+
+#[test]
+fn a_settled_fit_stops_early_the_same_way_every_time() {
+    let (cloud, truth) = sphere(2000, 2.0, 0.02, 6);
+    // on a noisy sample the decayed branches differ by a few degrees for thousands of steps
+    // (the field's fit to the noise changes), so the test asks for agreement within 4
+    let c = FitConfig {
+        stop_on_convergence: true,
+        warm_up: 200,
+        convergence_first: 200,
+        convergence_growth: 2.0,
+        convergence_threshold_deg: 4.0,
+        convergence_decay: 0.2,
+        ..config(&[Task::Normals], 20_000)
+    };
+    let reports = Mutex::new(Vec::new());
+    let a = fit(&cloud, &c, &|p: &Progress| reports.lock().unwrap().push(p.clone()), &CancelToken::new()).unwrap();
+    let s = &a.summary;
+    assert_eq!(s.stop_reason, StopReason::Converged);
+    assert!(s.steps_run < 10_000, "a sphere settles long before the cap: {} steps", s.steps_run);
+    assert_eq!((s.rounds.len(), s.rounds[0].steps_run, s.rounds[0].max_iter), (1, s.steps_run, 20_000));
+    // branches after 200 steps and twice as many each time; only the last agreed
+    let branches = &s.rounds[0].probe_changes;
+    assert!(branches.iter().enumerate().all(|(i, b)| b.step == 200 << i), "{branches:?}");
+    assert!(branches.iter().all(|b| b.decay_steps == (b.step as f64 * 0.2).ceil() as usize));
+    assert!(branches[0].mean_deg.is_none() && branches.len() >= 2, "{branches:?}");
+    let (last, earlier) = branches.split_last().unwrap();
+    assert!(last.mean_deg.unwrap() < 4.0 && earlier[1..].iter().all(|b| b.mean_deg.unwrap() >= 4.0), "{branches:?}");
+    // every step counts: the main line up to the last branch, and every branch's decay
+    assert_eq!(s.steps_run, last.step + branches.iter().map(|b| b.decay_steps).sum::<usize>());
+    let e = normal_errors(&a.normals, &truth);
+    assert!(!e.flipped && e.rmse_oriented < 8.0, "{e:?}");
+    // progress: the cap as total_steps while fitting, then the reason on every later report
+    let reports = reports.into_inner().unwrap();
+    let last_fit = reports.iter().rposition(|p| p.stage == Stage::Fitting).unwrap();
+    assert!(reports[..last_fit].iter().all(|p| p.stop_reason.is_none() && (p.stage != Stage::Fitting || p.total_steps == 20_000)));
+    assert_eq!((reports[last_fit].step, reports[last_fit].total_steps), (s.steps_run as u64, 20_000));
+    assert!(reports[last_fit..].iter().all(|p| p.stop_reason == Some(StopReason::Converged)));
+    // the same seed and thread count stop at the same step with the same normals
+    let b = fit(&cloud, &c, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    assert_eq!((b.summary.steps_run, &b.normals), (s.steps_run, &a.normals));
+    // without the option the cap is run
+    let capped = fit(&cloud, &FitConfig { stop_on_convergence: false, max_iter: 300, warm_up: 30, ..c }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    assert_eq!((capped.summary.steps_run, capped.summary.stop_reason), (300, StopReason::MaxIter));
+    assert!(capped.summary.rounds[0].probe_changes.is_empty());
+}
+
+#[test]
+fn a_time_budget_ends_the_training_in_time() {
+    let (cloud, _) = sphere(2000, 2.0, 0.02, 7);
+    let c = FitConfig { time_budget_s: Some(0.5), tasks: vec![Task::Normals, Task::Denoise], denoise_rounds: 1, ..config(&[], 1_000_000) };
+    let out = fit(&cloud, &c, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    let s = &out.summary;
+    assert_eq!(s.stop_reason, StopReason::TimeBudget);
+    assert_eq!(s.rounds.len(), 2, "the refit shares the budget");
+    assert!(s.rounds.iter().all(|r| r.stop_reason == StopReason::TimeBudget && r.steps_run >= 10 && r.steps_run < 1_000_000), "{:?}", s.rounds);
+    let fitting: f64 = s.stage_seconds.iter().filter(|(st, _)| *st == Stage::Fitting).map(|(_, secs)| secs).sum();
+    // generous: the point is that a million-step cap did not run
+    assert!(fitting < 5.0, "{fitting} s of training for a 0.5 s budget");
+}
+
+#[test]
+fn a_second_capture_starts_from_the_first_captures_field() {
+    let c = config(&[Task::Normals], 400);
+    let (first, _) = sphere(2000, 2.0, 0.02, 8);
+    let earlier = fit(&first, &c, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    // through the file format, as the service and `--init-from` do
+    let bytes = field_to_bytes(&earlier.field.net, &earlier.field.normalization, &Default::default()).unwrap();
+    let field = field_from_bytes(&bytes).unwrap();
+    assert_eq!(field.net, earlier.field.net);
+    // another sample of the same sphere, fitted for 30 steps: from the field it is as good as
+    // the first fit; from the sphere init it is not
+    let (second, truth) = sphere(2000, 2.0, 0.02, 9);
+    let short = FitConfig { max_iter: 30, warm_up: 3, warm_start_max_iter: 30, ..c.clone() };
+    let warm = fit_from(&second, &short, Some(&field), &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    let cold = fit(&second, &short, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    assert_eq!((warm.summary.steps_run, warm.summary.config.learning_rate), (30, short.warm_start_learning_rate), "the warm schedule");
+    let (warm_e, cold_e) = (normal_errors(&warm.normals, &truth), normal_errors(&cold.normals, &truth));
+    assert!(!warm_e.flipped && warm_e.rmse_oriented < 6.0, "{warm_e:?}");
+    assert!(cold_e.rmse_oriented > 1.5 * warm_e.rmse_oriented, "cold {cold_e:?} warm {warm_e:?}");
+    assert_eq!(warm.field.normalization, field.normalization, "fitted in the first capture's frame");
+    // a field of another shape, and a cloud somewhere else, are refused
+    let wider = FitConfig { hidden_width: 32, ..short.clone() };
+    let err = fit_from(&second, &wider, Some(&field), &|_: &Progress| {}, &CancelToken::new()).unwrap_err();
+    assert!(matches!(err, FitError::Init(_)) && err.to_string().contains("4x64"), "{err}");
+    let moved = PointCloud::from_positions(second.positions.iter().map(|p| [p[0] + 3.0, p[1], p[2]]).collect());
+    let err = fit_from(&moved, &short, Some(&field), &|_: &Progress| {}, &CancelToken::new()).unwrap_err();
+    assert!(matches!(err, FitError::InvalidInput(_)) && err.to_string().contains("does not lie where"), "{err}");
 }
 
 #[test]

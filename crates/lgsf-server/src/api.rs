@@ -153,7 +153,11 @@ async fn create_job(
             return replay(&existing, &upload.hash);
         }
     }
-    let params = check_params(&upload)?;
+    let (params, config, init_from) = check_params(&upload)?;
+    let init = match &init_from {
+        Some(source) => Some(initial_field(&state, source, &config).await?),
+        None => None,
+    };
     let webhook = check_webhook(upload.webhook.as_deref())?;
     let (staged, name, max_points) = (upload.staged.clone(), upload.file_name.clone(), state.config.max_points);
     let points = tokio::task::spawn_blocking(move || intake::load_cloud(&staged, &name).map(|c| c.len()))
@@ -169,7 +173,7 @@ async fn create_job(
     let id = uuid::Uuid::now_v7().to_string();
     let artifacts = state.artifacts.clone();
     let (staged, job_id) = (upload.staged.clone(), id.clone());
-    tokio::task::spawn_blocking(move || artifacts.commit_input(&staged, &job_id)).await.map_err(Problem::internal)??;
+    tokio::task::spawn_blocking(move || artifacts.commit_input(&staged, &job_id, init.as_deref())).await.map_err(Problem::internal)??;
     let new = NewJob {
         id: id.clone(),
         params: params.to_string(),
@@ -231,14 +235,49 @@ fn replay(existing: &JobRow, request_hash: &str) -> Result<Response, Problem> {
     }
 }
 
-fn check_params(upload: &Upload) -> Result<Value, Problem> {
+/// The submitted params, checked: the fit configuration they resolve to, and the field the fit
+/// starts from when they name a job in `init_from`.
+fn check_params(upload: &Upload) -> Result<(Value, lgsf_fit::FitConfig, Option<String>), Problem> {
     let params: Value = match upload.params.as_deref().map(str::trim) {
         None | Some("") => json!({}),
         Some(text) => serde_json::from_str(text)
             .map_err(|e| Problem::unprocessable("invalid_params", format!("params is not JSON: {e}")))?,
     };
-    lgsf_fit::FitConfig::from_params(&params).map_err(|e| Problem::unprocessable("invalid_params", e.to_string()))?;
-    Ok(params)
+    let (config_params, init_from) = split_init_from(&params).map_err(|e| Problem::unprocessable("invalid_params", e))?;
+    let config = lgsf_fit::FitConfig::from_params(&config_params).map_err(|e| Problem::unprocessable("invalid_params", e.to_string()))?;
+    Ok((params, config, init_from))
+}
+
+/// Splits a job's params into the fit configuration's and the `init_from` job id, if any.
+pub fn split_init_from(params: &Value) -> Result<(Value, Option<String>), String> {
+    let mut config = params.clone();
+    let init = match config.as_object_mut().and_then(|o| o.remove("init_from")) {
+        None | Some(Value::Null) => None,
+        Some(Value::String(id)) => Some(id),
+        Some(other) => return Err(format!("init_from must be a job id, got {other}")),
+    };
+    Ok((config, init))
+}
+
+/// The stored field of job `source`, checked against `config`: 422 `init_from_unavailable`
+/// when there is no such job, it has not succeeded, or its field does not fit.
+async fn initial_field(state: &AppState, source: &str, config: &lgsf_fit::FitConfig) -> Result<Vec<u8>, Problem> {
+    let unavailable = |detail: String| Problem::unprocessable("init_from_unavailable", detail);
+    let row = state.store.get(source).await?.ok_or_else(|| unavailable(format!("init_from: there is no job {source}")))?;
+    if row.status() != JobStatus::Succeeded {
+        return Err(unavailable(format!("init_from: job {source} has not succeeded (it is {})", row.status().as_str())));
+    }
+    let path = state.artifacts.results_dir(source).join(lgsf_fit::FIELD_FILE);
+    let bytes = match tokio::fs::read(&path).await {
+        Ok(bytes) => bytes,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            return Err(unavailable(format!("init_from: job {source} has no stored field (it ran before fields were kept)")))
+        }
+        Err(e) => return Err(Problem::internal(e)),
+    };
+    let field = lgsf_fit::field_from_bytes(&bytes).map_err(|e| unavailable(format!("init_from: job {source}: {e}")))?;
+    field.check_architecture(config).map_err(|e| unavailable(format!("init_from: job {source}: {e}")))?;
+    Ok(bytes)
 }
 
 fn check_webhook(webhook: Option<&str>) -> Result<Option<String>, Problem> {

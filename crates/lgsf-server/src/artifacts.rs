@@ -1,5 +1,6 @@
 //! The artifact store: uploads and results under the data directory, one folder per job
-//! (`jobs/<id>/input`, `jobs/<id>/results/<name>`), plus `staging/` for uploads that are
+//! (`jobs/<id>/input`, `jobs/<id>/init.safetensors` for a job that starts from another's
+//! field, `jobs/<id>/results/<name>`), plus `staging/` for uploads that are
 //! still being received or checked. Everything that becomes visible is fsynced and renamed
 //! into place; an S3-compatible store would implement the same few methods.
 
@@ -7,7 +8,7 @@ use std::io;
 use std::path::{Path, PathBuf};
 
 /// Result files a client may download.
-pub const RESULT_FILES: [&str; 5] = ["normals.ply", "denoised.ply", "mesh.ply", "mesh.obj", "summary.json"];
+pub const RESULT_FILES: [&str; 6] = ["normals.ply", "denoised.ply", "mesh.ply", "mesh.obj", "field.safetensors", "summary.json"];
 
 /// Files of jobs under one directory.
 #[derive(Debug, Clone)]
@@ -51,6 +52,11 @@ impl ArtifactStore {
         self.job_dir(id).join("input")
     }
 
+    /// The field a job starts from (copied from the `init_from` job when it was accepted).
+    pub fn init_path(&self, id: &str) -> PathBuf {
+        self.job_dir(id).join("init.safetensors")
+    }
+
     /// The folder `write_artifacts` writes a job's results into.
     pub fn results_dir(&self, id: &str) -> PathBuf {
         self.job_dir(id).join("results")
@@ -61,10 +67,14 @@ impl ArtifactStore {
         RESULT_FILES.contains(&name).then(|| self.results_dir(id).join(name))
     }
 
-    /// Moves a checked, fsynced upload into its job folder and makes the rename durable.
-    pub fn commit_input(&self, staged: &Path, id: &str) -> io::Result<()> {
+    /// Moves a checked, fsynced upload into its job folder, with the field the job starts
+    /// from when it has one, and makes both durable.
+    pub fn commit_input(&self, staged: &Path, id: &str, init: Option<&[u8]>) -> io::Result<()> {
         let dir = self.job_dir(id);
         std::fs::create_dir_all(&dir)?;
+        if let Some(bytes) = init {
+            lgsf_io::write_atomically(&self.init_path(id), |w| std::io::Write::write_all(w, bytes))?;
+        }
         std::fs::rename(staged, self.input_path(id))?;
         sync_dir(&dir)?;
         sync_dir(&self.jobs_dir())

@@ -97,6 +97,8 @@ pub struct ConfigLayer {
     pub shutdown_timeout: Option<HumanDuration>,
     /// Purge finished jobs (rows and artifacts) this long after they finished.
     pub keep_results: Option<HumanDuration>,
+    /// Training time of a job whose params set no `time_budget_s`.
+    pub default_time_budget: Option<HumanDuration>,
     /// Accepted bearer tokens; empty means no authentication.
     pub api_tokens: Option<Vec<String>>,
     /// Allow binding a non-loopback address without tokens.
@@ -129,6 +131,7 @@ impl ConfigLayer {
             progress_interval: self.progress_interval.or(lower.progress_interval),
             shutdown_timeout: self.shutdown_timeout.or(lower.shutdown_timeout),
             keep_results: self.keep_results.or(lower.keep_results),
+            default_time_budget: self.default_time_budget.or(lower.default_time_budget),
             api_tokens: self.api_tokens.or(lower.api_tokens),
             insecure_public: self.insecure_public.or(lower.insecure_public),
             log_format: self.log_format.or(lower.log_format),
@@ -165,6 +168,8 @@ pub struct ServerConfig {
     pub shutdown_timeout: Duration,
     /// Retention of finished jobs (default: forever).
     pub keep_results: Option<Duration>,
+    /// `FitConfig::time_budget_s` of jobs whose params set none (default: no budget).
+    pub default_time_budget: Option<Duration>,
     /// Accepted bearer tokens (default none: no authentication).
     pub api_tokens: Vec<String>,
     /// Allow a non-loopback listen address without tokens (default false).
@@ -194,6 +199,7 @@ impl ServerConfig {
             progress_interval: layer.progress_interval.map_or(Duration::from_millis(500), |d| d.0),
             shutdown_timeout: layer.shutdown_timeout.map_or(Duration::from_secs(30), |d| d.0),
             keep_results: layer.keep_results.map(|d| d.0),
+            default_time_budget: layer.default_time_budget.map(|d| d.0),
             api_tokens: layer.api_tokens.unwrap_or_default().into_iter().filter(|t| !t.is_empty()).collect(),
             insecure_public: layer.insecure_public.unwrap_or(false),
         };
@@ -205,6 +211,9 @@ impl ServerConfig {
         let fail = |msg: String| Err(ConfigError(msg));
         if self.workers < 1 {
             return fail("workers must be at least 1".into());
+        }
+        if self.default_time_budget.is_some_and(|d| d.is_zero()) {
+            return fail("default_time_budget must be positive".into());
         }
         if self.max_attempts < 1 {
             return fail("max_attempts must be at least 1".into());

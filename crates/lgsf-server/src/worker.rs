@@ -92,8 +92,16 @@ fn execute(
     cancel: &CancelToken,
 ) -> Result<Vec<lgsf_fit::Artifact>, RunError> {
     let params: serde_json::Value = serde_json::from_str(&row.params).map_err(|e| RunError::Failed(e.to_string()))?;
+    let (params, init_from) = crate::api::split_init_from(&params).map_err(RunError::Failed)?;
     let mut config = FitConfig::from_params(&params).map_err(|e| RunError::Failed(e.to_string()))?;
+    let init = match init_from {
+        Some(_) => Some(lgsf_fit::read_field(&state.artifacts.init_path(&row.id)).map_err(|e| RunError::Failed(e.to_string()))?),
+        None => None,
+    };
     config.threads = state.config.threads_per_job;
+    if config.time_budget_s.is_none() {
+        config.time_budget_s = state.config.default_time_budget.map(|d| d.as_secs_f64());
+    }
     let cloud = intake::load_cloud(&state.artifacts.input_path(&row.id), &row.input_name)
         .map_err(|e| RunError::Failed(e.to_string()))?;
     // An earlier attempt that died may have left some files; start from an empty folder.
@@ -102,11 +110,11 @@ fn execute(
         Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(RunError::Failed(format!("clearing results: {e}"))),
         _ => {}
     }
-    let output = lgsf_fit::fit(&cloud, &config, progress, cancel).map_err(|e| match e {
+    let output = lgsf_fit::fit_from(&cloud, &config, init.as_ref(), progress, cancel).map_err(|e| match e {
         FitError::Canceled => RunError::Canceled,
         other => RunError::Failed(other.to_string()),
     })?;
-    lgsf_fit::write_artifacts(&cloud, &output, &results)
+    lgsf_fit::write_artifacts(&cloud, &output, &format!("job {}", row.id), &results)
         .map_err(|e| RunError::Failed(format!("writing results: {e}")))
 }
 

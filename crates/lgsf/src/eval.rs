@@ -8,7 +8,7 @@
 
 use crate::config_flags::ConfigFlags;
 use anyhow::Context as _;
-use lgsf_fit::{fit, CancelToken, FitConfig, Progress, Task};
+use lgsf_fit::{fit, CancelToken, FitConfig, Progress, StopReason, Task};
 use lgsf_geom::{bounding_box, denoise_errors, normal_errors, sample_surface, surface_errors};
 use lgsf_io::{read_mesh_ply, read_pcpnet_normals, read_pcpnet_points, read_shape_list, PointCloud};
 use rand::SeedableRng;
@@ -63,6 +63,10 @@ struct ShapeResult {
     variant: String,
     points: usize,
     seconds: f64,
+    /// Training steps run, all rounds together.
+    steps_run: Option<usize>,
+    /// Why the field's training ended.
+    stop_reason: Option<StopReason>,
     noise_ratio: Option<f64>,
     noisy_profile: Option<bool>,
     rmse_unoriented: Option<f64>,
@@ -146,6 +150,8 @@ fn evaluate_normals(args: &EvalArgs, config: &FitConfig, name: &str) -> anyhow::
         variant: variant.to_owned(),
         points: cloud.len(),
         seconds,
+        steps_run: Some(out.summary.steps_run),
+        stop_reason: Some(out.summary.stop_reason),
         noise_ratio: Some(out.summary.noise_ratio),
         noisy_profile: Some(out.summary.noisy_profile),
         rmse_unoriented: Some(errors.rmse_unoriented),
@@ -195,6 +201,8 @@ fn evaluate_denoise(config: &FitConfig, dir: &Path, name: &str, clean: &Path, me
         variant: name.split_once('_').map_or("", |(_, v)| v).to_owned(),
         points: cloud.len(),
         seconds,
+        steps_run: Some(out.summary.steps_run),
+        stop_reason: Some(out.summary.stop_reason),
         noise_ratio: Some(out.summary.noise_ratio),
         noisy_profile: Some(out.summary.noisy_profile),
         denoise_chamfer: Some(e.chamfer),
@@ -324,6 +332,7 @@ struct Mean {
     worst_within_90: f64,
     flipped_shapes: usize,
     seconds: f64,
+    steps: f64,
     chamfer_l1: Option<f64>,
     normal_consistency: Option<f64>,
     f_score: Option<f64>,
@@ -345,6 +354,7 @@ fn summarize(items: &[&ShapeResult]) -> Mean {
         worst_within_90: items.iter().filter_map(|r| r.within_90).reduce(f64::min).unwrap_or(f64::NAN),
         flipped_shapes: items.iter().filter(|r| r.flipped == Some(true)).count(),
         seconds: mean_of(items, |r| Some(r.seconds)).unwrap_or(f64::NAN),
+        steps: mean_of(items, |r| r.steps_run.map(|s| s as f64)).unwrap_or(f64::NAN),
         chamfer_l1: mean_of(items, |r| r.chamfer_l1),
         normal_consistency: mean_of(items, |r| r.normal_consistency),
         f_score: mean_of(items, |r| r.f_score),
@@ -377,7 +387,7 @@ fn write_reports(dir: &Path, config: &FitConfig, results: &[ShapeResult]) -> any
         md.push('\n');
         // (label, value, decimals, whether "all" is the minimum over variants instead of the mean)
         type Row = (&'static str, fn(&Mean) -> f64, usize, bool);
-        let rows: [Row; 8] = [
+        let rows: [Row; 9] = [
             ("unoriented RMSE (deg)", |m| m.rmse_unoriented, 2, false),
             ("oriented RMSE (deg)", |m| m.rmse_oriented, 2, false),
             ("unoriented PGP(10) %", |m| m.pgp10_unoriented, 1, false),
@@ -386,6 +396,7 @@ fn write_reports(dir: &Path, config: &FitConfig, results: &[ShapeResult]) -> any
             ("worst cloud within 90 deg %", |m| m.worst_within_90, 1, true),
             ("flipped shapes", |m| m.flipped_shapes as f64, 0, false),
             ("seconds per cloud", |m| m.seconds, 1, false),
+            ("training steps per cloud", |m| m.steps, 0, false),
         ];
         for (label, get, decimals, minimum) in rows {
             md.push_str(&format!("| {label} |"));
@@ -437,6 +448,7 @@ fn write_reports(dir: &Path, config: &FitConfig, results: &[ShapeResult]) -> any
                 "rmse_oriented": avg(|m| m.rmse_oriented),
                 "within_90": avg(|m| m.within_90),
                 "seconds": avg(|m| m.seconds),
+                "steps": avg(|m| m.steps),
             })
         },
         "shapes": results,

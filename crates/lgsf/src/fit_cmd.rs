@@ -3,7 +3,7 @@
 use crate::config_flags::ConfigFlags;
 use anyhow::Context as _;
 use indicatif::{ProgressBar, ProgressStyle};
-use lgsf_fit::{fit, write_artifacts, CancelToken, Progress, Stage};
+use lgsf_fit::{fit_from, read_field, write_artifacts, CancelToken, Progress, Stage, FIELD_FILE};
 use std::path::PathBuf;
 use std::sync::Mutex;
 
@@ -18,6 +18,11 @@ pub struct FitArgs {
     /// Print no progress.
     #[arg(short, long)]
     quiet: bool,
+    /// Start from the field of an earlier fit: its `field.safetensors`, or the output
+    /// directory that holds it. The cloud must lie where that fit's cloud lay, and the
+    /// configuration must have the field's architecture.
+    #[arg(long, value_name = "FIELD")]
+    init_from: Option<PathBuf>,
     #[command(flatten)]
     config: ConfigFlags,
 }
@@ -71,11 +76,20 @@ pub fn run(args: FitArgs) -> anyhow::Result<()> {
     let config = args.config.resolve()?;
     // read and validate before touching the output directory
     let cloud = lgsf_io::read_point_cloud(&args.input)?;
+    let init = match &args.init_from {
+        Some(path) => {
+            let path = if path.is_dir() { path.join(FIELD_FILE) } else { path.clone() };
+            let field = read_field(&path).with_context(|| format!("reading the initial field {}", path.display()))?;
+            field.check_architecture(&config).with_context(|| format!("starting from {}", path.display()))?;
+            Some(field)
+        }
+        None => None,
+    };
     let display = ProgressDisplay::new(args.quiet);
-    let output = fit(&cloud, &config, &|p: &Progress| display.update(p), &CancelToken::new());
+    let output = fit_from(&cloud, &config, init.as_ref(), &|p: &Progress| display.update(p), &CancelToken::new());
     display.finish();
     let output = output.with_context(|| format!("fitting {}", args.input.display()))?;
-    let written = write_artifacts(&cloud, &output, &args.output).with_context(|| format!("writing {}", args.output.display()))?;
+    let written = write_artifacts(&cloud, &output, &args.input.display().to_string(), &args.output).with_context(|| format!("writing {}", args.output.display()))?;
     if !args.quiet {
         for artifact in written {
             eprintln!("wrote {} ({} bytes)", args.output.join(&artifact.name).display(), artifact.bytes);

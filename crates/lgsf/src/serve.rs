@@ -51,6 +51,9 @@ pub struct ServeArgs {
     /// Purge finished jobs and their results after this long, e.g. 7d, 12h [default: keep].
     #[arg(long, env = "LGSF_KEEP_RESULTS")]
     keep_results: Option<HumanDuration>,
+    /// Training time of a job whose params set no time_budget_s, e.g. 10m [default: none].
+    #[arg(long, env = "LGSF_DEFAULT_TIME_BUDGET")]
+    default_time_budget: Option<HumanDuration>,
     /// Accepted bearer tokens, comma-separated [default: none, no auth].
     #[arg(long, env = "LGSF_API_TOKENS", value_delimiter = ',', hide_env_values = true)]
     api_tokens: Option<Vec<String>>,
@@ -78,6 +81,7 @@ impl ServeArgs {
             progress_interval: self.progress_interval,
             shutdown_timeout: self.shutdown_timeout,
             keep_results: self.keep_results,
+            default_time_budget: self.default_time_budget,
             api_tokens: self.api_tokens,
             insecure_public: self.insecure_public,
             log_format: self.log_format,
