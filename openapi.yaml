@@ -317,12 +317,16 @@ components:
         stage:
           type: string
           enum: [sampling, fitting, inference, denoising, meshing]
-        step: {type: integer, minimum: 0}
+        step:
+          type: integer
+          minimum: 0
+          description: Steps run in this stage; while fitting, the branches of
+            stop_on_convergence count too, so step can pass total_steps.
         total_steps:
           type: integer
           minimum: 0
-          description: While fitting, the cap (max_iter); a fit that converges or runs out of
-            its time budget stops before it.
+          description: While fitting, the cap (max_iter); a fit that runs out of its time
+            budget stops before it.
         loss: {type: [number, 'null']}
         stop_reason:
           description: Null while the field trains; then why its latest round of training

@@ -140,6 +140,12 @@ fn a_job_starts_from_another_jobs_field() {
     other_shape["hidden_width"] = 32.into();
     refused(other_shape.to_string(), "init_from_unavailable", "configuration asks for 4x32");
     refused(r#"{"preset": "tiny", "init_from": 7}"#.to_owned(), "invalid_params", "init_from must be a job id");
+    // a capture somewhere else than the field's cloud is refused at the door
+    let far: String = (0..500).map(|i| { let a = i as f64 * 0.7; format!("{} {} {}\n", 100.0 + a.cos(), 100.0 + a.sin(), (i % 7) as f64 * 0.1) }).collect();
+    let response = submit(&server, far.into_bytes(), "far.xyz", Some(&warm_params(&first_id)), &[]);
+    let (status, body) = spec.check_response("post", "/jobs", response);
+    assert_eq!((status, body["code"].as_str()), (422, Some("init_from_unavailable")), "{body}");
+    assert!(body["detail"].as_str().unwrap().contains("does not lie where"), "{body}");
     let listed: Value = client().get(server.url("/jobs")).send().unwrap().json().unwrap();
     assert_eq!(listed["jobs"].as_array().unwrap().len(), 3, "{listed}");
 }

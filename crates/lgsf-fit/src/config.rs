@@ -6,6 +6,9 @@ use serde::{Deserialize, Serialize};
 /// costs a whole fit.
 const MAX_DENOISE_ROUNDS: usize = 10;
 
+/// Longest `time_budget_s`: 30 days.
+const MAX_TIME_BUDGET_S: f64 = 30.0 * 86_400.0;
+
 /// The fields the noisy profile replaces, with their `noisy_*` counterparts.
 const NOISY_COUNTERPARTS: [(&str, &str); 9] = [
     ("max_iter", "noisy_max_iter"),
@@ -139,7 +142,7 @@ pub struct FitConfig {
     /// less than `convergence_threshold_deg` on average, the last branch is the field
     /// (BENCHMARKS.md, "Stopping on convergence"). Branch steps count in `steps_run`.
     pub stop_on_convergence: bool,
-    /// Steps before the first branch (at least 1; the warm-up if longer).
+    /// Steps before the first branch (at least 100; the warm-up if longer).
     pub convergence_first: usize,
     /// Factor between successive branch points (1.1 to 4).
     pub convergence_growth: f64,
@@ -155,10 +158,11 @@ pub struct FitConfig {
     pub warm_start_max_iter: usize,
     /// Peak learning rate of a fit that starts from an earlier field.
     pub warm_start_learning_rate: f64,
-    /// Wall-clock seconds for the training steps of all rounds together (none: no limit).
-    /// The step count is chosen from the measured step time (at least 10 steps a round),
-    /// keeping the schedule's decay at the end; the other stages come on top. A fit with a
-    /// budget depends on the machine's speed, so it is not reproducible step for step.
+    /// Wall-clock seconds (at most 30 days) for the training steps of all rounds together
+    /// (none: no limit). The step count is chosen from the pace of each round's first 20
+    /// steps, which always run, and re-checked every 50, keeping the schedule's decay at the
+    /// end; the other stages come on top. A fit with a budget depends on the machine's
+    /// speed, so it is not reproducible step for step.
     pub time_budget_s: Option<f64>,
     /// kappa: neighbours in P u Q aggregated into each normal (Eq. 12; paper 8).
     pub kappa: usize,
@@ -457,7 +461,7 @@ impl FitConfig {
         if self.warm_up > self.max_iter {
             return fail("warm_up must not exceed max_iter");
         }
-        let convergence_ok = self.convergence_first >= 1
+        let convergence_ok = self.convergence_first >= 100
             && (1.1..=4.0).contains(&self.convergence_growth)
             && (16..=100_000).contains(&self.convergence_probes)
             && self.convergence_threshold_deg > 0.0
@@ -465,14 +469,14 @@ impl FitConfig {
             && self.convergence_decay > 0.0
             && self.convergence_decay <= 1.0;
         if !convergence_ok {
-            return fail("convergence_first must be at least 1, convergence_growth in [1.1, 4], convergence_probes in 16..=100000, convergence_threshold_deg in (0, 90] and convergence_decay in (0, 1]");
+            return fail("convergence_first must be at least 100, convergence_growth in [1.1, 4], convergence_probes in 16..=100000, convergence_threshold_deg in (0, 90] and convergence_decay in (0, 1]");
         }
         let warm_ok = self.warm_start_max_iter >= 1 && self.warm_start_learning_rate > 0.0 && self.warm_start_learning_rate < 1.0;
         if !warm_ok {
             return fail("warm_start_max_iter must be at least 1 and warm_start_learning_rate in (0, 1)");
         }
-        if self.time_budget_s.is_some_and(|s| !(s > 0.0 && s.is_finite())) {
-            return fail("time_budget_s must be a positive number of seconds");
+        if self.time_budget_s.is_some_and(|s| !(s > 0.0 && s <= MAX_TIME_BUDGET_S)) {
+            return fail(&format!("time_budget_s must be a positive number of seconds, at most {MAX_TIME_BUDGET_S}"));
         }
         if !(self.learning_rate > 0.0 && self.learning_rate < 1.0) {
             return fail("learning_rate must be in (0, 1)");
@@ -658,7 +662,8 @@ mod tests {
         let c = FitConfig::from_params(&serde_json::json!({"stop_on_convergence": true, "time_budget_s": 30.0})).unwrap();
         assert!(c.stop_on_convergence && c.time_budget_s == Some(30.0));
         for bad in [
-            serde_json::json!({"convergence_first": 0}),
+            serde_json::json!({"convergence_first": 99}),
+            serde_json::json!({"time_budget_s": 1e20}),
             serde_json::json!({"convergence_growth": 1.0}),
             serde_json::json!({"convergence_probes": 8}),
             serde_json::json!({"convergence_threshold_deg": 0.0}),

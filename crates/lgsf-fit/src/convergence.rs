@@ -136,12 +136,10 @@ fn mean_angle_deg(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
     (sum / a.len() as f64).to_degrees()
 }
 
-/// Steps after which a budgeted round sets its cap from the measured pace.
+/// Steps after which a budgeted round sets its cap from the measured pace (they always run).
 const BUDGET_PACE_STEPS: usize = 20;
 /// Steps between a budgeted round's checks that the rest still fits.
 const BUDGET_CHECK_EVERY: usize = 50;
-/// Fewest steps a budgeted round runs.
-pub const BUDGET_MIN_STEPS: usize = 10;
 
 /// The main line's learning rates and where it ends: the schedule, brought forward when the
 /// time budget runs short.
@@ -183,25 +181,25 @@ impl TrainingPlan {
         if steps_done == BUDGET_PACE_STEPS {
             // the cap the pace affords, warm-up scaled with it; only the first steps' rates change
             let cap = self.schedule.end();
-            let affordable = steps_done.saturating_add(budget.steps_left(steps_done)).max(BUDGET_MIN_STEPS);
+            let affordable = steps_done.saturating_add(budget.steps_left(steps_done));
             if affordable < cap {
                 let warm_up = (self.warm_up as f64 * affordable as f64 / cap as f64).round() as usize;
                 self.schedule = Schedule::new(self.base_rate, warm_up, affordable);
                 self.reason = StopReason::TimeBudget;
             }
         } else if steps_done > BUDGET_PACE_STEPS && steps_done % BUDGET_CHECK_EVERY == 0 {
-            let left = budget.steps_left(steps_done);
-            if steps_done + left < self.schedule.end() && self.schedule.finish_after(steps_done, left.max(1)) {
+            if self.schedule.finish_after(steps_done, budget.steps_left(steps_done)) {
                 self.reason = StopReason::TimeBudget;
             }
         }
     }
 
     /// Whether a branch decaying over `len` steps from step `steps_done` still ends before
-    /// the main line and within the budget.
+    /// the main line, and the budget affords it next to the rest of the main line.
     pub fn has_room_for(&self, steps_done: usize, len: usize) -> bool {
-        let in_budget = self.budget.as_ref().is_none_or(|b| b.steps_left(steps_done) >= len);
-        steps_done + len < self.schedule.end() && in_budget
+        let rest = self.schedule.end().saturating_sub(steps_done);
+        let in_budget = self.budget.as_ref().is_none_or(|b| b.steps_left(steps_done) >= len.saturating_add(rest));
+        len < rest && in_budget
     }
 
     /// Why the main line ended when it ran to its end.

@@ -150,9 +150,9 @@ pub fn fit(
 }
 
 /// [`fit`], with every round of training starting from `init` (a field of an earlier fit,
-/// of the configuration's architecture) instead of the initial sphere. The cloud is fitted in
-/// the field's frame, so it must lie where the field's cloud lay: its bounding box centred
-/// within a quarter of the field's extent and of 2/3 to 3/2 times its size.
+/// of the configuration's architecture) instead of the initial sphere, on its own schedule
+/// ([`FitConfig::warm_started`]). The cloud is fitted in the field's frame, so it must lie
+/// where the field's cloud lay ([`StoredField::frame_for`]).
 pub fn fit_from(
     cloud: &PointCloud,
     config: &FitConfig,
@@ -230,7 +230,7 @@ pub fn write_artifacts(
     let provenance = std::collections::BTreeMap::from([
         ("source".to_owned(), source.to_owned()),
         ("created_by".to_owned(), format!("lgsf {}", env!("CARGO_PKG_VERSION"))),
-        ("steps_run".to_owned(), output.summary.steps_run.to_string()),
+        ("steps_run".to_owned(), output.summary.rounds.first().map_or(0, |r| r.steps_run).to_string()),
         ("input_points".to_owned(), output.summary.input_points.to_string()),
     ]);
     let field = field_to_bytes(&output.field.net, &output.field.normalization, &provenance).map_err(std::io::Error::other)?;

@@ -38,9 +38,9 @@ pub struct Architecture {
     pub skip: usize,
 }
 
-/// Parameters of a network of `arch`.
-pub fn parameter_count(arch: Architecture) -> usize {
-    layout(arch).1
+/// Per linear layer of a network of `arch`, in order: (outputs, inputs) of its weights.
+pub fn layer_shapes(arch: Architecture) -> Vec<(usize, usize)> {
+    layout(arch).0.iter().map(|l| (l.outputs, l.inputs)).collect()
 }
 
 /// The linear layers of `arch` and the length of its flat parameter vector.
@@ -104,7 +104,7 @@ impl Mlp {
 
     /// Per linear layer, in order: (outputs, inputs) of its row-major weight matrix.
     pub fn layer_shapes(&self) -> Vec<(usize, usize)> {
-        self.layers.iter().map(|l| (l.outputs, l.inputs)).collect()
+        layer_shapes(self.arch)
     }
 
     /// The weights (outputs x inputs, row-major) and the bias of linear layer `l`.

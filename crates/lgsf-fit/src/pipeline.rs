@@ -74,7 +74,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
     let mut stages = Stages { progress, seconds: Vec::new(), stop: None };
     let own = Normalization::from_points(&cloud.positions);
     let norm = match init {
-        Some(init) => frame_of(init, &own)?,
+        Some(init) => init.frame_for(&own)?,
         None => own,
     };
     let init = init.map(|f| &f.net);
@@ -163,21 +163,6 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
     })
 }
 
-/// The frame a cloud whose own normalization is `own` is fitted in when it starts from
-/// `init`: the field's, when the cloud lies where the field's cloud lay.
-fn frame_of(init: &StoredField, own: &Normalization) -> Result<Normalization, FitError> {
-    let field = init.normalization;
-    let offset = (0..3).map(|a| (own.center[a] - field.center[a]).abs()).fold(0.0, f64::max) / field.scale;
-    let ratio = own.scale / field.scale;
-    if offset <= 0.25 && (2.0 / 3.0..=1.5).contains(&ratio) {
-        Ok(field)
-    } else {
-        Err(FitError::InvalidInput(format!(
-            "the cloud does not lie where the initial field's cloud lay (its centre is {offset:.2} of the field's extent away, its size {ratio:.2} times the field's; at most 0.25 and 2/3 to 3/2)"
-        )))
-    }
-}
-
 /// The points a field is fitted to (at most `max_fit_points` of the cloud) and their index.
 struct FitInput {
     points: Vec<[f32; 3]>,
@@ -250,15 +235,22 @@ fn fit_field(
             plan.after_step(t);
             if let Some((watch, len)) = watch.as_mut().and_then(|w| w.branch_due(t).map(|len| (w, len))) {
                 if plan.has_room_for(t, len) {
-                    // a copy of the fit, decayed from the current rate to 0 over `len` steps
+                    // a copy of the fit, decayed from the current rate to 0 over `len` steps; one
+                    // that diverges is dropped and the main line goes on
                     let (mut branch, mut branch_recent) = (trainer.clone(), RecentLosses::new(tail));
                     let decay = Schedule::new(plan.rate(t), 0, len);
+                    let mut diverged = false;
                     for i in 0..len {
                         check(cancel)?;
-                        branch_recent.push(checked(branch.step(&set, decay.rate(i), &mut side_rng), t)?);
+                        let terms = branch.step(&set, decay.rate(i), &mut side_rng);
+                        diverged = !terms.total.is_finite();
+                        if diverged {
+                            break;
+                        }
+                        branch_recent.push(terms);
                     }
                     branch_steps += len;
-                    if watch.judge(&branch.net, t, len) {
+                    if !diverged && watch.judge(&branch.net, t, len) {
                         (trainer, recent, converged) = (branch, branch_recent, true);
                     }
                 }

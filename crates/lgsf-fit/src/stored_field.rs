@@ -5,7 +5,7 @@
 //! fitted in, and where the field came from. A later fit can start from it
 //! (`lgsf fit --init-from`, a job's `init_from`).
 
-use crate::network::{Architecture, Mlp};
+use crate::network::{layer_shapes, Architecture, Mlp};
 use crate::FitConfig;
 use candle_core::{Device, Tensor};
 use lgsf_geom::Normalization;
@@ -31,6 +31,17 @@ pub enum FieldError {
         /// The version the file says it has.
         found: String,
     },
+    /// A cloud that does not lie where the field's cloud lay.
+    #[error("the cloud does not lie where the field's cloud lay (its centre is {offset:.2} of the field's extent away, its size {ratio:.2} times the field's; at most 0.25 and 2/3 to 3/2)")]
+    Frame {
+        /// Largest centre offset along an axis, in units of the field's extent.
+        offset: f64,
+        /// The cloud's extent over the field's.
+        ratio: f64,
+    },
+    /// The field could not be encoded.
+    #[error("encoding the field: {0}")]
+    Encode(String),
     /// A field of another network shape than the fit's configuration.
     #[error("the field is {found}, but the configuration asks for {expected}")]
     Architecture {
@@ -70,10 +81,32 @@ impl StoredField {
     pub fn check_architecture(&self, config: &FitConfig) -> Result<(), FieldError> {
         let expected = Architecture { hidden: config.hidden_layers, width: config.hidden_width, skip: config.skip_layer };
         let found = self.net.architecture();
-        if found == expected {
+        let whole = Mlp::from_params(found, self.net.params.clone()).is_some();
+        if found == expected && whole {
             Ok(())
         } else {
             Err(FieldError::Architecture { found: describe(found), expected: describe(expected) })
+        }
+    }
+
+    /// Checks that a cloud of these `positions` lies where the field's cloud lay
+    /// ([`StoredField::frame_for`]).
+    pub fn check_cloud(&self, positions: &[[f64; 3]]) -> Result<(), FieldError> {
+        self.frame_for(&Normalization::from_points(positions)).map(|_| ())
+    }
+
+    /// The frame a cloud is fitted in when it starts from this field: the field's, when the
+    /// cloud (normalized by itself as `own`) lies where the field's cloud lay: its centre
+    /// within a quarter of the field's extent along each axis, its extent 2/3 to 3/2 times
+    /// the field's.
+    pub fn frame_for(&self, own: &Normalization) -> Result<Normalization, FieldError> {
+        let field = self.normalization;
+        let offset = (0..3).map(|a| (own.center[a] - field.center[a]).abs()).fold(0.0, f64::max) / field.scale;
+        let ratio = own.scale / field.scale;
+        if offset <= 0.25 && (2.0 / 3.0..=1.5).contains(&ratio) {
+            Ok(field)
+        } else {
+            Err(FieldError::Frame { offset, ratio })
         }
     }
 }
@@ -81,7 +114,7 @@ impl StoredField {
 /// The safetensors bytes of `net`, fitted in `normalization`, with `provenance` in the
 /// header metadata next to the format, version and architecture.
 pub fn field_to_bytes(net: &Mlp, normalization: &Normalization, provenance: &BTreeMap<String, String>) -> Result<Vec<u8>, FieldError> {
-    let corrupt = |e: &dyn std::fmt::Display| FieldError::Corrupt(e.to_string());
+    let corrupt = |e: &dyn std::fmt::Display| FieldError::Encode(e.to_string());
     let mut tensors = HashMap::new();
     for (l, (outputs, inputs)) in net.layer_shapes().into_iter().enumerate() {
         let (weights, bias) = net.layer_params(l);
@@ -131,11 +164,15 @@ pub fn field_from_bytes(bytes: &[u8]) -> Result<StoredField, FieldError> {
     if !(normalization.scale > 0.0 && normalization.scale.is_finite() && normalization.center.iter().all(|c| c.is_finite())) {
         return Err(corrupt("the normalization is not finite and positive".into()));
     }
+    let shapes = layer_shapes(arch);
+    let count: usize = shapes.iter().map(|(o, i)| o * i + o).sum();
+    // nothing is allocated for an architecture the bytes cannot hold
+    if count.saturating_mul(4) > bytes.len() {
+        return Err(corrupt(format!("the architecture {} needs {count} floats, more than the file holds", describe(arch))));
+    }
     let tensors = candle_core::safetensors::load_buffer(bytes, &Device::Cpu).map_err(|e| corrupt(format!("unreadable tensors ({e})")))?;
-    // the layer shapes of the stated architecture, from a network of that shape
-    let template = Mlp::from_params(arch, vec![0.0; crate::network::parameter_count(arch)]).expect("the count fits the architecture");
-    let mut params = Vec::with_capacity(template.num_params());
-    for (l, (outputs, inputs)) in template.layer_shapes().into_iter().enumerate() {
+    let mut params = Vec::with_capacity(count);
+    for (l, &(outputs, inputs)) in shapes.iter().enumerate() {
         for (name, dims) in [(format!("layer{l}.weight"), vec![outputs, inputs]), (format!("layer{l}.bias"), vec![outputs])] {
             let tensor = tensors.get(&name).ok_or_else(|| corrupt(format!("tensor `{name}` is missing")))?;
             if tensor.dims() != dims.as_slice() {
@@ -148,8 +185,8 @@ pub fn field_from_bytes(bytes: &[u8]) -> Result<StoredField, FieldError> {
             params.extend(values);
         }
     }
-    if tensors.len() != 2 * template.layer_shapes().len() {
-        return Err(corrupt(format!("{} tensors where the architecture has {}", tensors.len(), 2 * template.layer_shapes().len())));
+    if tensors.len() != 2 * shapes.len() {
+        return Err(corrupt(format!("{} tensors where the architecture has {}", tensors.len(), 2 * shapes.len())));
     }
     let net = Mlp::from_params(arch, params).expect("every layer was checked");
     Ok(StoredField { net, normalization, provenance: metadata })
@@ -218,6 +255,18 @@ mod tests {
     }
 
     #[test]
+    fn a_cloud_is_fitted_in_the_fields_frame_when_it_lies_there() {
+        let (net, norm, _) = field();
+        let stored = StoredField { net, normalization: norm, provenance: BTreeMap::new() };
+        let near = Normalization { center: [1e6 + 2.0, -2.5, 3.0], scale: 13.0 };
+        assert_eq!(stored.frame_for(&near).unwrap(), norm);
+        let moved = Normalization { center: [1e6 + 4.0, -2.5, 3.0], scale: 12.5 };
+        assert!(stored.frame_for(&moved).unwrap_err().to_string().contains("0.32 of the field's extent"));
+        let small = Normalization { center: norm.center, scale: 5.0 };
+        assert!(stored.frame_for(&small).unwrap_err().to_string().contains("0.40 times"));
+    }
+
+    #[test]
     fn broken_and_foreign_files_are_refused_with_what_is_wrong() {
         let (net, norm, provenance) = field();
         let good = field_to_bytes(&net, &norm, &provenance).unwrap();
@@ -238,9 +287,9 @@ mod tests {
         bare.as_object_mut().unwrap().remove("__metadata__");
         assert!(refusal(&join(&bare, &data)).contains("no `format`"));
         // a stated architecture the tensors do not have
-        let mut wider = header.clone();
-        wider["__metadata__"]["hidden_width"] = "32".into();
-        assert!(refusal(&join(&wider, &data)).contains("the architecture needs"), "{}", refusal(&join(&wider, &data)));
+        let mut narrower = header.clone();
+        narrower["__metadata__"]["hidden_width"] = "8".into();
+        assert!(refusal(&join(&narrower, &data)).contains("the architecture needs"), "{}", refusal(&join(&narrower, &data)));
         // a missing tensor, and one too many
         let metadata: HashMap<String, String> = serde_json::from_value(header["__metadata__"].clone()).unwrap();
         let mut tensors = candle_core::safetensors::load_buffer(&good, &Device::Cpu).unwrap();
@@ -256,6 +305,11 @@ mod tests {
         let offset = header["layer0.weight"]["data_offsets"][0].as_u64().unwrap() as usize;
         poisoned[offset..offset + 4].copy_from_slice(&f32::NAN.to_le_bytes());
         assert!(refusal(&join(&header, &poisoned)).contains("not finite"));
+        // an architecture far larger than the file, refused before anything is allocated
+        let mut huge = header.clone();
+        huge["__metadata__"]["hidden_layers"] = "32".into();
+        huge["__metadata__"]["hidden_width"] = "2048".into();
+        assert!(refusal(&join(&huge, &data)).contains("more than the file holds"), "{}", refusal(&join(&huge, &data)));
         // a file that does not exist
         let err = read_field(Path::new("/nonexistent/field.safetensors")).unwrap_err().to_string();
         assert!(err.contains("/nonexistent/field.safetensors"), "{err}");

@@ -23,8 +23,8 @@ pub fn learning_rate(t: usize, base: f64, warm_up: usize, max_iter: usize) -> f6
 }
 
 /// The learning rates of one fit: [`learning_rate`] up to a cap, which a fit may bring
-/// forward once (it converged, or its time ran short): from then on a half cosine from the
-/// rate it had down to 0 at the new end.
+/// forward (it converged, or its time ran short): from then on a half cosine from the rate
+/// it had down to 0 at the new end; brought forward again only to end sooner still.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Schedule {
     base: f64,
@@ -53,19 +53,14 @@ impl Schedule {
 
     /// Steps the fit runs: the cap, or where the final decay ends.
     pub fn end(&self) -> usize {
-        self.decay.map_or(self.max_iter, |(start, _, len)| start + len)
-    }
-
-    /// Whether the final decay has begun (or was brought forward) by step `t`.
-    pub fn is_decaying(&self, t: usize) -> bool {
-        self.decay.is_some_and(|(start, _, _)| t >= start)
+        self.decay.map_or(self.max_iter, |(start, _, len)| start.saturating_add(len))
     }
 
     /// Ends the fit `len` steps after step `t` (the next step to run) with a half cosine from
-    /// the current rate, unless the schedule already ends sooner. Returns whether it did.
+    /// the current rate, unless the schedule already ends as soon. Returns whether it did.
     pub fn finish_after(&mut self, t: usize, len: usize) -> bool {
         let len = len.max(1);
-        if self.decay.is_some() || t + len >= self.end() {
+        if t.saturating_add(len) >= self.end() {
             return false;
         }
         self.decay = Some((t, self.rate(t), len));
@@ -330,8 +325,12 @@ mod tests {
         assert!((s.rate(39) - learning_rate(39, 1e-3, 10, 100)).abs() < 1e-15, "earlier steps keep their rates");
         assert!((s.rate(40) - at_40).abs() < 1e-15, "the decay starts where the cosine was");
         assert!((s.rate(50) - at_40 * 0.5).abs() < 1e-12, "halfway down after half the decay");
-        assert!(s.rate(60).abs() < 1e-15 && s.is_decaying(45) && !s.is_decaying(39));
-        assert!(!s.finish_after(45, 5), "brought forward once only");
+        assert!(s.rate(60).abs() < 1e-15);
+        assert!(!s.finish_after(45, 20), "never later than it ends now");
+        let at_45 = s.rate(45);
+        assert!(s.finish_after(45, 5) && s.end() == 50, "sooner still");
+        assert!((s.rate(45) - at_45).abs() < 1e-15 && s.rate(50).abs() < 1e-15);
+        assert!(!s.finish_after(10, usize::MAX), "no overflow");
         let mut late = Schedule::new(1e-3, 10, 100);
         assert!(!late.finish_after(90, 20), "never past the cap");
         assert_eq!(late.end(), 100);

@@ -276,7 +276,8 @@ fn a_second_capture_starts_from_the_first_captures_field() {
     assert!(matches!(err, FitError::Init(_)) && err.to_string().contains("4x64"), "{err}");
     let moved = PointCloud::from_positions(second.positions.iter().map(|p| [p[0] + 3.0, p[1], p[2]]).collect());
     let err = fit_from(&moved, &short, Some(&field), &|_: &Progress| {}, &CancelToken::new()).unwrap_err();
-    assert!(matches!(err, FitError::InvalidInput(_)) && err.to_string().contains("does not lie where"), "{err}");
+    assert!(matches!(err, FitError::Init(_)) && err.to_string().contains("does not lie where"), "{err}");
+    assert!(field.check_cloud(&moved.positions).is_err() && field.check_cloud(&second.positions).is_ok());
 }
 
 #[test]

@@ -98,7 +98,13 @@ pub fn job_json(row: &JobRow, attempts: Option<&[AttemptRow]>) -> Value {
         "max_attempts": row.max_attempts,
         "params": parse(Some(&row.params)).unwrap_or_else(|| json!({})),
         "input": {"name": row.input_name, "bytes": row.input_bytes, "points": row.input_points},
-        "progress": parse(row.progress.as_deref()),
+        "progress": parse(row.progress.as_deref()).map(|mut p| {
+            // rows written before progress had `stop_reason`
+            if let Some(object) = p.as_object_mut() {
+                object.entry("stop_reason").or_insert(Value::Null);
+            }
+            p
+        }),
         "error": row.error,
         "cancel_requested": row.cancel_requested,
         "webhook": row.webhook,
@@ -160,10 +166,19 @@ async fn create_job(
     };
     let webhook = check_webhook(upload.webhook.as_deref())?;
     let (staged, name, max_points) = (upload.staged.clone(), upload.file_name.clone(), state.config.max_points);
-    let points = tokio::task::spawn_blocking(move || intake::load_cloud(&staged, &name).map(|c| c.len()))
-        .await
-        .map_err(Problem::internal)?
-        .map_err(|e| intake::cloud_problem(&e))?;
+    let (cloud_check, init) = tokio::task::spawn_blocking(move || {
+        let cloud = intake::load_cloud(&staged, &name)?;
+        // a second capture must lie where the field's cloud lay
+        let frame = init.as_ref().map(|(_, field)| field.check_cloud(&cloud.positions));
+        Ok::<_, lgsf_io::IoError>(((cloud.len(), frame), init.map(|(bytes, _)| bytes)))
+    })
+    .await
+    .map_err(Problem::internal)?
+    .map_err(|e| intake::cloud_problem(&e))?;
+    let (points, frame) = cloud_check;
+    if let Some(Err(e)) = frame {
+        return Err(Problem::unprocessable("init_from_unavailable", format!("init_from: {e}")));
+    }
     if points > max_points {
         return Err(Problem::unprocessable(
             "too_many_points",
@@ -259,9 +274,10 @@ pub fn split_init_from(params: &Value) -> Result<(Value, Option<String>), String
     Ok((config, init))
 }
 
-/// The stored field of job `source`, checked against `config`: 422 `init_from_unavailable`
-/// when there is no such job, it has not succeeded, or its field does not fit.
-async fn initial_field(state: &AppState, source: &str, config: &lgsf_fit::FitConfig) -> Result<Vec<u8>, Problem> {
+/// The stored field of job `source` (its file's bytes, and read), checked against `config`:
+/// 422 `init_from_unavailable` when there is no such job, it has not succeeded, or its field
+/// does not fit.
+async fn initial_field(state: &AppState, source: &str, config: &lgsf_fit::FitConfig) -> Result<(Vec<u8>, lgsf_fit::StoredField), Problem> {
     let unavailable = |detail: String| Problem::unprocessable("init_from_unavailable", detail);
     let row = state.store.get(source).await?.ok_or_else(|| unavailable(format!("init_from: there is no job {source}")))?;
     if row.status() != JobStatus::Succeeded {
@@ -270,14 +286,15 @@ async fn initial_field(state: &AppState, source: &str, config: &lgsf_fit::FitCon
     let path = state.artifacts.results_dir(source).join(lgsf_fit::FIELD_FILE);
     let bytes = match tokio::fs::read(&path).await {
         Ok(bytes) => bytes,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            return Err(unavailable(format!("init_from: job {source} has no stored field (it ran before fields were kept)")))
-        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err(unavailable(format!("init_from: job {source} has no stored field"))),
         Err(e) => return Err(Problem::internal(e)),
     };
-    let field = lgsf_fit::field_from_bytes(&bytes).map_err(|e| unavailable(format!("init_from: job {source}: {e}")))?;
+    let (bytes, field) = tokio::task::spawn_blocking(move || lgsf_fit::field_from_bytes(&bytes).map(|field| (bytes, field)))
+        .await
+        .map_err(Problem::internal)?
+        .map_err(|e| unavailable(format!("init_from: job {source}: {e}")))?;
     field.check_architecture(config).map_err(|e| unavailable(format!("init_from: job {source}: {e}")))?;
-    Ok(bytes)
+    Ok((bytes, field))
 }
 
 fn check_webhook(webhook: Option<&str>) -> Result<Option<String>, Problem> {

@@ -95,7 +95,14 @@ fn execute(
     let (params, init_from) = crate::api::split_init_from(&params).map_err(RunError::Failed)?;
     let mut config = FitConfig::from_params(&params).map_err(|e| RunError::Failed(e.to_string()))?;
     let init = match init_from {
-        Some(_) => Some(lgsf_fit::read_field(&state.artifacts.init_path(&row.id)).map_err(|e| RunError::Failed(e.to_string()))?),
+        Some(source) => Some(lgsf_fit::read_field(&state.artifacts.init_path(&row.id)).map_err(|e| {
+            // the message names no server path
+            let why = match e {
+                lgsf_fit::FieldError::Io { error, .. } => error.to_string(),
+                other => other.to_string(),
+            };
+            RunError::Failed(format!("the field this job starts from (of job {source}) cannot be read: {why}"))
+        })?),
         None => None,
     };
     config.threads = state.config.threads_per_job;
