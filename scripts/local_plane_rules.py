@@ -1,0 +1,90 @@
+#!/usr/bin/env python3
+"""Prototype for issue 18: per-point local planes against the field's normals.
+
+    pip install numpy scipy
+    python3 scripts/local_plane_rules.py --normals OUT/normals.ply --truth CLOUD [--k 10]
+
+OUT/normals.ply is what `lgsf fit` wrote; CLOUD holds the reference normals: a binary PLY
+with nx ny nz (a scan with its scanner normals) or a PCPNet `.normals` file. For each point
+the plane through its k nearest points (the point included) is signed by the field's normal
+and taken where a rule says so; the rest keep the field's normal. Prints RMSE in degrees,
+unoriented / oriented, with the PCPNet flip rule over the whole shape, for the field and for
+each rule: the surface variation lambda_min / sum lambda below a threshold, the angle between
+plane and field, and the spread of the field's normals over the neighbourhood (the mean angle
+between a point's normal and those of its k nearest points). BENCHMARKS.md, "What is not
+measured yet", has the figures for the gargoyle scan and the public clean clouds.
+"""
+import argparse
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+TYPES = {"float": "<f4", "float32": "<f4", "double": "<f8", "float64": "<f8", "uchar": "u1",
+         "uint8": "u1", "int": "<i4", "int32": "<i4", "uint": "<u4", "uint32": "<u4"}
+
+
+def read_binary_ply(path):
+    """Points and normals of a binary little-endian PLY with x y z nx ny nz vertex properties."""
+    with open(path, "rb") as f:
+        header = []
+        while not header or header[-1] != "end_header":
+            header.append(f.readline().decode("ascii").strip())
+        if "format binary_little_endian 1.0" not in header:
+            raise SystemExit(f"{path}: only binary little-endian PLY is read here")
+        count, props, in_vertex = 0, [], False
+        for line in header:
+            words = line.split()
+            if words[:1] == ["element"]:
+                in_vertex = words[1] == "vertex"
+                count = int(words[2]) if in_vertex else count
+            elif words[:1] == ["property"] and in_vertex:
+                props.append((words[2], TYPES[words[1]]))
+        data = np.frombuffer(f.read(np.dtype(props).itemsize * count), dtype=np.dtype(props))
+    points = np.stack([data[c] for c in "xyz"], 1).astype(np.float64)
+    normals = np.stack([data["n" + c] for c in "xyz"], 1).astype(np.float64)
+    return points, normals
+
+
+def rmse(normals, truth):
+    """Unoriented and oriented RMSE in degrees, flipping the whole shape when that is better."""
+    n = normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+    cos = np.sum(n * truth, 1)
+    if np.mean(cos > 0) < 0.5:
+        cos = -cos
+    unoriented = np.degrees(np.arccos(np.clip(np.abs(cos), 0, 1)))
+    oriented = np.degrees(np.arccos(np.clip(cos, -1, 1)))
+    return np.sqrt(np.mean(unoriented ** 2)), np.sqrt(np.mean(oriented ** 2))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--normals", required=True)
+    ap.add_argument("--truth", required=True)
+    ap.add_argument("--k", type=int, default=10)
+    args = ap.parse_args()
+    points, field = read_binary_ply(args.normals)
+    if args.truth.endswith(".normals"):
+        truth = np.loadtxt(args.truth)
+    else:
+        truth = read_binary_ply(args.truth)[1]
+    truth = truth / np.linalg.norm(truth, axis=1, keepdims=True)
+    _, idx = cKDTree(points).query(points, args.k)
+    centred = points[idx] - points[idx].mean(1, keepdims=True)
+    values, vectors = np.linalg.eigh(np.einsum("nki,nkj->nij", centred, centred))
+    plane = vectors[:, :, 0]
+    plane *= np.sign(np.sum(plane * field, 1))[:, None]
+    variation = values[:, 0] / values.sum(1)
+    angle = np.degrees(np.arccos(np.clip(np.sum(plane * field, 1), -1, 1)))
+    spread = np.degrees(np.arccos(np.clip(np.abs(np.sum(field[idx] * field[:, None, :], 2)), 0, 1))).mean(1)
+    rules = [("the field", np.zeros(len(points), bool))]
+    rules += [(f"variation < {t}", variation < t) for t in (0.005, 0.02, 0.05)]
+    rules += [(f"plane-field angle < {t} deg", angle < t) for t in (5, 10, 20)]
+    rules += [(f"spread < {t} deg", spread < t) for t in (5, 8, 12, 16, 25)]
+    rules += [("planes everywhere", np.ones(len(points), bool))]
+    for name, take in rules:
+        u, o = rmse(np.where(take[:, None], plane, field), truth)
+        print(f"{name:28s} U {u:6.2f}  O {o:6.2f}  planes {100 * take.mean():5.1f}%")
+
+
+if __name__ == "__main__":
+    main()
