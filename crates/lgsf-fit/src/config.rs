@@ -1,5 +1,6 @@
 //! `FitConfig`: every hyperparameter of the method in one plain struct, with presets.
 
+use crate::train::scaled_warm_up;
 use serde::{Deserialize, Serialize};
 
 /// Most refits a denoising run may ask for (`denoise_rounds`, `noisy_denoise_rounds`): each
@@ -415,8 +416,8 @@ impl FitConfig {
         let target = merged.as_object_mut().expect("config is an object");
         // a cap given alone keeps the preset's share of warm-up steps
         if let (Some(max_iter), false) = (obj.get("max_iter").and_then(serde_json::Value::as_u64), obj.contains_key("warm_up")) {
-            let warm_up = (base.warm_up as f64 * max_iter as f64 / base.max_iter as f64).round() as u64;
-            target.insert("warm_up".into(), warm_up.min(max_iter).into());
+            let max_iter = usize::try_from(max_iter).unwrap_or(usize::MAX);
+            target.insert("warm_up".into(), scaled_warm_up(base.warm_up, base.max_iter, max_iter).into());
         }
         for (key, value) in obj {
             if key == "preset" {
@@ -534,11 +535,9 @@ impl FitConfig {
         if !self.is_noisy(noise) {
             return self.clone();
         }
-        // `validate` keeps warm_up <= max_iter, so the scaled warm-up stays <= noisy_max_iter
-        let warm_up = (self.warm_up as f64 * self.noisy_max_iter as f64 / self.max_iter as f64).round() as usize;
         Self {
             max_iter: self.noisy_max_iter,
-            warm_up,
+            warm_up: scaled_warm_up(self.warm_up, self.max_iter, self.noisy_max_iter),
             knn_k: self.noisy_knn_k,
             kappa: self.noisy_kappa,
             theta_deg: self.noisy_theta_deg,
@@ -555,7 +554,7 @@ impl FitConfig {
     /// steps, the warm-up's share of them kept, peak rate `warm_start_learning_rate`.
     pub fn warm_started(&self) -> Self {
         let max_iter = self.warm_start_max_iter;
-        let warm_up = ((self.warm_up as f64 * max_iter as f64 / self.max_iter as f64).round() as usize).min(max_iter);
+        let warm_up = scaled_warm_up(self.warm_up, self.max_iter, max_iter);
         Self { max_iter, warm_up, learning_rate: self.warm_start_learning_rate, ..self.clone() }
     }
 

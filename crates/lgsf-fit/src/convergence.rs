@@ -14,7 +14,7 @@
 
 use crate::losses::normalize;
 use crate::network::{Mlp, Workspace};
-use crate::train::Schedule;
+use crate::train::{scaled_warm_up, Schedule};
 use crate::FitConfig;
 use rand::seq::index::sample;
 use rand_chacha::ChaCha8Rng;
@@ -183,8 +183,7 @@ impl TrainingPlan {
             let cap = self.schedule.end();
             let affordable = steps_done.saturating_add(budget.steps_left(steps_done));
             if affordable < cap {
-                let warm_up = (self.warm_up as f64 * affordable as f64 / cap as f64).round() as usize;
-                self.schedule = Schedule::new(self.base_rate, warm_up, affordable);
+                self.schedule = Schedule::new(self.base_rate, scaled_warm_up(self.warm_up, cap, affordable), affordable);
                 self.reason = StopReason::TimeBudget;
             }
         } else if steps_done > BUDGET_PACE_STEPS && steps_done % BUDGET_CHECK_EVERY == 0 {

@@ -46,9 +46,16 @@ pub enum FitError {
     /// Writing artifacts failed.
     #[error("writing results: {0}")]
     Io(#[from] std::io::Error),
-    /// The field to start from cannot be used for this fit.
+    /// The field to start from cannot be used for this fit (the message includes why, so the
+    /// error is not also given as a source and printed twice).
     #[error("the initial field: {0}")]
-    Init(#[from] FieldError),
+    Init(FieldError),
+}
+
+impl From<FieldError> for FitError {
+    fn from(e: FieldError) -> Self {
+        Self::Init(e)
+    }
 }
 
 /// Everything a fit produced, in the input's coordinates and order.

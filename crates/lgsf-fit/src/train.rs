@@ -22,6 +22,12 @@ pub fn learning_rate(t: usize, base: f64, warm_up: usize, max_iter: usize) -> f6
     }
 }
 
+/// The warm-up that keeps the share `warm_up / max_iter` of a schedule stretched or shrunk to
+/// `new_max_iter` steps (rounded, at most `new_max_iter`).
+pub fn scaled_warm_up(warm_up: usize, max_iter: usize, new_max_iter: usize) -> usize {
+    ((warm_up as f64 * new_max_iter as f64 / max_iter.max(1) as f64).round() as usize).min(new_max_iter)
+}
+
 /// The learning rates of one fit: [`learning_rate`] up to a cap, which a fit may bring
 /// forward (it converged, or its time ran short): from then on a half cosine from the rate
 /// it had down to 0 at the new end; brought forward again only to end sooner still.
@@ -312,6 +318,14 @@ mod tests {
         assert!((learning_rate(10, 1e-3, 10, 100) - 1e-3).abs() < 1e-12);
         assert!((learning_rate(55, 1e-3, 10, 100) - 0.5e-3).abs() < 1e-12);
         assert!(learning_rate(100, 1e-3, 10, 100).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_warm_up_keeps_its_share_of_the_steps() {
+        assert_eq!(scaled_warm_up(3_500, 35_000, 8_500), 850);
+        assert_eq!(scaled_warm_up(850, 8_500, 2_000), 200);
+        assert_eq!(scaled_warm_up(30, 300, 1), 0);
+        assert_eq!(scaled_warm_up(10, 10, 3), 3);
     }
 
     #[test]

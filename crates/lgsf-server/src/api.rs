@@ -258,19 +258,19 @@ fn check_params(upload: &Upload) -> Result<(Value, lgsf_fit::FitConfig, Option<S
         Some(text) => serde_json::from_str(text)
             .map_err(|e| Problem::unprocessable("invalid_params", format!("params is not JSON: {e}")))?,
     };
-    let (config_params, init_from) = split_init_from(&params).map_err(|e| Problem::unprocessable("invalid_params", e))?;
-    let config = lgsf_fit::FitConfig::from_params(&config_params).map_err(|e| Problem::unprocessable("invalid_params", e.to_string()))?;
+    let (config, init_from) = job_config(&params).map_err(|e| Problem::unprocessable("invalid_params", e))?;
     Ok((params, config, init_from))
 }
 
-/// Splits a job's params into the fit configuration's and the `init_from` job id, if any.
-pub fn split_init_from(params: &Value) -> Result<(Value, Option<String>), String> {
+/// A job's params resolved: the fit configuration, and the `init_from` job id if any.
+pub fn job_config(params: &Value) -> Result<(lgsf_fit::FitConfig, Option<String>), String> {
     let mut config = params.clone();
     let init = match config.as_object_mut().and_then(|o| o.remove("init_from")) {
         None | Some(Value::Null) => None,
         Some(Value::String(id)) => Some(id),
         Some(other) => return Err(format!("init_from must be a job id, got {other}")),
     };
+    let config = lgsf_fit::FitConfig::from_params(&config).map_err(|e| e.to_string())?;
     Ok((config, init))
 }
 

@@ -8,7 +8,7 @@ use crate::intake;
 use crate::sse::JobEvent;
 use crate::store::{now_ms, Finish, JobRow};
 use crate::AppState;
-use lgsf_fit::{CancelToken, FitConfig, FitError, Progress};
+use lgsf_fit::{CancelToken, FitError, Progress};
 use std::collections::HashMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -92,8 +92,7 @@ fn execute(
     cancel: &CancelToken,
 ) -> Result<Vec<lgsf_fit::Artifact>, RunError> {
     let params: serde_json::Value = serde_json::from_str(&row.params).map_err(|e| RunError::Failed(e.to_string()))?;
-    let (params, init_from) = crate::api::split_init_from(&params).map_err(RunError::Failed)?;
-    let mut config = FitConfig::from_params(&params).map_err(|e| RunError::Failed(e.to_string()))?;
+    let (mut config, init_from) = crate::api::job_config(&params).map_err(RunError::Failed)?;
     let init = match init_from {
         Some(source) => Some(lgsf_fit::read_field(&state.artifacts.init_path(&row.id)).map_err(|e| {
             // the message names no server path

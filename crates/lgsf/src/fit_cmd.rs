@@ -79,9 +79,8 @@ pub fn run(args: FitArgs) -> anyhow::Result<()> {
     let init = match &args.init_from {
         Some(path) => {
             let path = if path.is_dir() { path.join(FIELD_FILE) } else { path.clone() };
-            let field = read_field(&path).with_context(|| format!("reading the initial field {}", path.display()))?;
-            field.check_architecture(&config).with_context(|| format!("starting from {}", path.display()))?;
-            Some(field)
+            // `fit_from` checks its architecture before anything runs
+            Some(read_field(&path).with_context(|| format!("reading the initial field {}", path.display()))?)
         }
         None => None,
     };
