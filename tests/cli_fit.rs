@@ -128,3 +128,61 @@ fn eval_reports_rmse_per_variant() {
     let md = std::fs::read_to_string(report.join("report.md")).unwrap();
     assert!(md.contains("| oriented RMSE (deg) |"), "{md}");
 }
+
+#[test]
+fn meta_train_learns_an_init_that_fit_and_eval_start_from() {
+    let dir = tempfile::tempdir().unwrap();
+    let corpus = dir.path().join("corpus");
+    std::fs::create_dir(&corpus).unwrap();
+    write_sphere_ply(&corpus.join("a.ply"), 600);
+    write_sphere_ply(&corpus.join("b.ply"), 700);
+    std::fs::write(corpus.join("notes.md"), "not a cloud").unwrap();
+    let init = dir.path().join("init.safetensors");
+    let train = |outer: &str, extra: &[&str]| {
+        lgsf()
+            .args(["meta-train", "--corpus", corpus.to_str().unwrap(), "-o", init.to_str().unwrap(), "--outer-steps", outer])
+            .args(["--clouds-per-step", "2", "--meta-query-pool", "3000", "--preset", "tiny", "--max-iter", "20", "--checkpoint-every", "1"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let first = train("2", &[]);
+    assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
+    let whole = std::fs::read(&init).unwrap();
+    let field = lgsf_fit::field_from_bytes(&whole).unwrap();
+    assert!(field.is_learned_init());
+    assert_eq!(field.provenance["outer_done"], "2");
+    assert_eq!(field.provenance["corpus"], r#"["a","b"]"#, "only the clouds, in name order");
+    assert!(field.provenance["command"].contains("meta-train"));
+    // a finished run resumed does nothing more; another run's settings are refused
+    let again = train("2", &["--resume"]);
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    assert!(std::fs::read(&init).unwrap() == whole, "left as it was");
+    let other = train("3", &["--resume"]);
+    assert!(!other.status.success());
+    assert!(String::from_utf8_lossy(&other.stderr).contains("cannot resume"), "{}", String::from_utf8_lossy(&other.stderr));
+    // a cloud far from the corpus clouds' frame starts from it in its own frame
+    let cloud = dir.path().join("far.ply");
+    write_sphere_ply(&cloud, 800);
+    let out = dir.path().join("out");
+    let fit = lgsf()
+        .args(["fit", cloud.to_str().unwrap(), "-o", out.to_str().unwrap(), "--quiet", "--preset", "tiny", "--max-iter", "40", "--tasks", "normals"])
+        .args(["--init-from", init.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(fit.status.success(), "{}", String::from_utf8_lossy(&fit.stderr));
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["steps_run"], 40, "the configured schedule, not a warm start's");
+    // the field of one cloud is not a learned initialization for a whole benchmark
+    let report = dir.path().join("report");
+    let data = dir.path().join("data");
+    std::fs::create_dir_all(data.join("list")).unwrap();
+    std::fs::write(data.join("list/all.txt"), "x\n").unwrap();
+    let eval = lgsf()
+        .args(["eval", "--data", data.to_str().unwrap(), "--list", data.join("list/all.txt").to_str().unwrap(), "-o", report.to_str().unwrap()])
+        .args(["--preset", "tiny", "--init-from", out.join("field.safetensors").to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!eval.status.success());
+    assert!(String::from_utf8_lossy(&eval.stderr).contains("not a learned initialization"), "{}", String::from_utf8_lossy(&eval.stderr));
+}

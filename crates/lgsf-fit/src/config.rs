@@ -48,6 +48,17 @@ pub enum SignEvidence {
     Sheets,
 }
 
+/// Where the training of a fit starts (when it does not start from an earlier fit's field).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Init {
+    /// The geometric initialisation: a sphere of radius `init_radius`.
+    Sphere,
+    /// The learned initialization that ships with lgsf (`lgsf meta-train`; BENCHMARKS.md,
+    /// "A learned initialization"), for the 8x128 network of `default` and `fast`.
+    Meta,
+}
+
 /// Named hyperparameter sets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -94,6 +105,9 @@ pub struct FitConfig {
     /// whole normalized bounding box: every point then starts inside, and open surfaces
     /// (scans, patches) get one consistent orientation instead of flipping near their rims.
     pub init_radius: f32,
+    /// Where training starts: `sphere` (the sphere of `init_radius`) or `meta` (the shipped
+    /// learned initialization, for its architecture only).
+    pub init: Init,
     /// xi: sigma_i is the distance to the xi-th nearest neighbour (paper: 25 for 100K points).
     pub dis_k: usize,
     /// Base scale of the query noise; multiplied by max(1, sqrt(N / 20000)) (paper: 0.15).
@@ -257,6 +271,7 @@ impl FitConfig {
             hidden_width: 256,
             skip_layer: 4,
             init_radius: 0.5,
+            init: Init::Sphere,
             dis_k: 25,
             query_scale: 0.15,
             query_pool: 1_000_000,
@@ -472,6 +487,9 @@ impl FitConfig {
         if !convergence_ok {
             return fail("convergence_first must be at least 100, convergence_growth in [1.1, 4], convergence_probes in 16..=100000, convergence_threshold_deg in (0, 90] and convergence_decay in (0, 1]");
         }
+        if self.init == Init::Meta {
+            self.check_shipped_init()?;
+        }
         let warm_ok = self.warm_start_max_iter >= 1 && self.warm_start_learning_rate > 0.0 && self.warm_start_learning_rate < 1.0;
         if !warm_ok {
             return fail("warm_start_max_iter must be at least 1 and warm_start_learning_rate in (0, 1)");
@@ -548,6 +566,13 @@ impl FitConfig {
             local_fit: self.noisy_local_fit,
             ..self.clone()
         }
+    }
+
+    /// Checks that the shipped learned initialization fits this configuration's network.
+    fn check_shipped_init(&self) -> Result<(), ConfigError> {
+        crate::meta::shipped_init()
+            .check_architecture(self)
+            .map_err(|e| ConfigError(format!("init `meta` cannot be used: {e} (the shipped initialization is for `default` and `fast`; use init `sphere`)")))
     }
 
     /// The configuration of a fit that starts from an earlier field: `warm_start_max_iter`
@@ -639,6 +664,20 @@ mod tests {
         assert_eq!(c.warm_up, 5, "an explicit warm-up is kept");
         let c = FitConfig::from_params(&serde_json::json!({"preset": "tiny", "max_iter": 1})).unwrap();
         assert_eq!((c.max_iter, c.warm_up), (1, 0));
+    }
+
+    #[test]
+    fn the_learned_init_is_only_for_its_network() {
+        for preset in ["default", "fast"] {
+            let config = FitConfig::from_params(&serde_json::json!({"preset": preset, "init": "meta"})).unwrap();
+            assert_eq!(config.init, Init::Meta);
+        }
+        let err = FitConfig::from_params(&serde_json::json!({"preset": "tiny", "init": "meta"})).unwrap_err().to_string();
+        assert!(err.contains("init `meta`") && err.contains("4x64") && err.contains("8x128"), "{err}");
+        let err = FitConfig::from_params(&serde_json::json!({"init": "meta", "hidden_width": 256})).unwrap_err().to_string();
+        assert!(err.contains("use init `sphere`"), "{err}");
+        assert!(FitConfig::from_params(&serde_json::json!({"init": "learned"})).is_err());
+        assert_eq!(FitConfig::paper().init, Init::Sphere);
     }
 
     #[test]

@@ -186,10 +186,8 @@ impl TrainingPlan {
                 self.schedule = Schedule::new(self.base_rate, scaled_warm_up(self.warm_up, cap, affordable), affordable);
                 self.reason = StopReason::TimeBudget;
             }
-        } else if steps_done > BUDGET_PACE_STEPS && steps_done % BUDGET_CHECK_EVERY == 0 {
-            if self.schedule.finish_after(steps_done, budget.steps_left(steps_done)) {
-                self.reason = StopReason::TimeBudget;
-            }
+        } else if steps_done > BUDGET_PACE_STEPS && steps_done % BUDGET_CHECK_EVERY == 0 && self.schedule.finish_after(steps_done, budget.steps_left(steps_done)) {
+            self.reason = StopReason::TimeBudget;
         }
     }
 

@@ -10,6 +10,7 @@
 mod config;
 mod convergence;
 mod linalg;
+mod meta;
 pub mod bench;
 mod inference;
 mod local_directions;
@@ -23,9 +24,10 @@ pub mod train;
 mod reference_tests;
 mod stored_field;
 
-pub use config::{ConfigError, FitConfig, Preset, SignEvidence, Task};
+pub use config::{ConfigError, FitConfig, Init, Preset, SignEvidence, Task};
 pub use convergence::{ProbeChange, StopReason};
-pub use stored_field::{field_from_bytes, field_to_bytes, read_field, FieldError, StoredField, FIELD_FILE, FIELD_FORMAT, FIELD_VERSION};
+pub use meta::{learned_init_to_bytes, meta_train, resume_from, shipped_init, MetaParams, MetaState, MetaStepReport, MetaTask};
+pub use stored_field::{field_from_bytes, field_to_bytes, read_field, FieldError, StoredField, FIELD_FILE, FIELD_FORMAT, FIELD_VERSION, LEARNED_INIT_KIND};
 pub use progress::{CancelToken, Progress, ProgressFn, Stage};
 
 use lgsf_io::{PointCloud, TriangleMesh};
@@ -156,10 +158,11 @@ pub fn fit(
     fit_from(cloud, config, None, progress, cancel)
 }
 
-/// [`fit`], with every round of training starting from `init` (a field of an earlier fit,
-/// of the configuration's architecture) instead of the initial sphere, on its own schedule
-/// ([`FitConfig::warm_started`]). The cloud is fitted in the field's frame, so it must lie
-/// where the field's cloud lay ([`StoredField::frame_for`]).
+/// [`fit`], with every round of training starting from `init` (of the configuration's
+/// architecture) instead of the initial sphere. A field of an earlier fit runs its own
+/// schedule ([`FitConfig::warm_started`]) in the field's frame, so the cloud must lie where
+/// the field's cloud lay ([`StoredField::frame_for`]); a learned initialization
+/// ([`StoredField::is_learned_init`]) runs the configured schedule in the cloud's own frame.
 pub fn fit_from(
     cloud: &PointCloud,
     config: &FitConfig,

@@ -7,7 +7,7 @@ use crate::local_directions::{take_resolved_planes, LocalFitParams};
 use crate::network::{Mlp, Workspace};
 use crate::orientation::{check_orientation, OrientationCheck, OrientationParams};
 use crate::train::{Schedule, Trainer, TrainingSet};
-use crate::{CancelToken, FitConfig, FitError, FitOutput, FitSummary, LossTerms, Progress, ProgressFn, SignEvidence, Stage, StoredField, Task, TrainingRound};
+use crate::{CancelToken, FitConfig, Init, FitError, FitOutput, FitSummary, LossTerms, Progress, ProgressFn, SignEvidence, Stage, StoredField, Task, TrainingRound};
 use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, local_planes, noise_ratio, GridSpec, Normalization, PointIndex, QuerySampling, NOISE_NEIGHBOURS, NOISE_SAMPLES};
 use lgsf_io::{PointCloud, TriangleMesh};
 use rand::seq::index::sample;
@@ -73,9 +73,10 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
     let mut stages = Stages { progress, seconds: Vec::new(), stop: None };
     let own = Normalization::from_points(&cloud.positions);
-    let norm = match init {
-        Some(init) => init.frame_for(&own)?,
-        None => own,
+    let init = init.or_else(|| (config.init == Init::Meta).then(crate::meta::shipped_init));
+    let (norm, warm) = match init {
+        Some(field) if !field.is_learned_init() => (field.frame_for(&own)?, true),
+        _ => (own, false),
     };
     let init = init.map(|f| &f.net);
     let unit = norm.apply_all(&cloud.positions);
@@ -83,7 +84,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
     // measured on the points the field is fitted to, so at the spacing the fit sees
     let noise_ratio = noise_ratio(&input.points, &input.index, NOISE_NEIGHBOURS, NOISE_SAMPLES);
     let config = &config.adapted_to_noise(noise_ratio);
-    let config = &if init.is_some() { config.warm_started() } else { config.clone() };
+    let config = &if warm { config.warm_started() } else { config.clone() };
     let training_rounds = 1 + if config.wants(Task::Denoise) { config.denoise_rounds } else { 0 };
     let field = fit_field(input, config, init, training_rounds, &mut stages, cancel, &mut rng)?;
     let mut training = vec![field.round.clone()];

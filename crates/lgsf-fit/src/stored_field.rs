@@ -18,6 +18,9 @@ pub const FIELD_FILE: &str = "field.safetensors";
 pub const FIELD_FORMAT: &str = "lgsf-field";
 /// The version of the layout written here; files of other versions are refused.
 pub const FIELD_VERSION: u32 = 1;
+/// The `kind` metadata of a learned initialization (`lgsf meta-train`): a field for every
+/// cloud, each fitted in its own frame (its `normalization` is the identity and unused).
+pub const LEARNED_INIT_KIND: &str = "meta-init";
 
 /// Why a stored field cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -77,6 +80,12 @@ fn describe(arch: Architecture) -> String {
 }
 
 impl StoredField {
+    /// Whether this is a learned initialization ([`LEARNED_INIT_KIND`]) rather than the
+    /// field of one cloud.
+    pub fn is_learned_init(&self) -> bool {
+        self.provenance.get("kind").is_some_and(|k| k == LEARNED_INIT_KIND)
+    }
+
     /// Checks that the field has the network shape `config` asks for.
     pub fn check_architecture(&self, config: &FitConfig) -> Result<(), FieldError> {
         let expected = Architecture { hidden: config.hidden_layers, width: config.hidden_width, skip: config.skip_layer };

@@ -8,7 +8,7 @@
 
 use crate::config_flags::ConfigFlags;
 use anyhow::Context as _;
-use lgsf_fit::{fit, CancelToken, FitConfig, Progress, StopReason, Task};
+use lgsf_fit::{fit, fit_from, read_field, CancelToken, FitConfig, Progress, StopReason, StoredField, Task};
 use lgsf_geom::{bounding_box, denoise_errors, normal_errors, sample_surface, surface_errors};
 use lgsf_io::{read_mesh_ply, read_pcpnet_normals, read_pcpnet_points, read_shape_list, PointCloud};
 use rand::SeedableRng;
@@ -51,6 +51,10 @@ pub struct EvalArgs {
     /// Keep results already in results.jsonl and evaluate only the missing shapes.
     #[arg(long)]
     resume: bool,
+    /// Start every fit from this learned initialization (`lgsf meta-train`'s output)
+    /// instead of the configuration's `init`.
+    #[arg(long, value_name = "FILE")]
+    init_from: Option<PathBuf>,
     #[command(flatten)]
     config: ConfigFlags,
 }
@@ -134,14 +138,14 @@ fn pgp_at(table: &[(f64, f64)], threshold: f64) -> Option<f64> {
     table.iter().find(|(t, _)| (*t - threshold).abs() < 1e-9).map(|&(_, p)| p)
 }
 
-fn evaluate_normals(args: &EvalArgs, config: &FitConfig, name: &str) -> anyhow::Result<ShapeResult> {
+fn evaluate_normals(args: &EvalArgs, config: &FitConfig, init: Option<&StoredField>, name: &str) -> anyhow::Result<ShapeResult> {
     let points = read_pcpnet_points(&args.data.join(format!("{name}.xyz")))?;
     let gt = read_pcpnet_normals(&args.data.join(format!("{name}.normals")))?;
     anyhow::ensure!(points.len() == gt.len(), "{name}: {} points but {} normals", points.len(), gt.len());
     let (shape, variant) = variant_of(name);
     let cloud = PointCloud::from_positions(points);
     let start = Instant::now();
-    let out = fit(&cloud, config, &|_: &Progress| {}, &CancelToken::new()).with_context(|| format!("fitting {name}"))?;
+    let out = fit_from(&cloud, config, init, &|_: &Progress| {}, &CancelToken::new()).with_context(|| format!("fitting {name}"))?;
     let seconds = start.elapsed().as_secs_f64();
     let errors = normal_errors(&out.normals, &gt);
     let mut result = ShapeResult {
@@ -247,6 +251,15 @@ pub fn run(mut args: EvalArgs) -> anyhow::Result<()> {
     }
     args.config.set_default("tasks", serde_json::Value::Array(tasks));
     let config = args.config.resolve()?;
+    let init = match &args.init_from {
+        Some(path) => {
+            let field = read_field(path).with_context(|| format!("reading {}", path.display()))?;
+            anyhow::ensure!(field.is_learned_init(), "{} is the field of one cloud, not a learned initialization (`lgsf meta-train`)", path.display());
+            field.check_architecture(&config)?;
+            Some(field)
+        }
+        None => None,
+    };
     std::fs::create_dir_all(&args.output)?;
     let results_path = args.output.join("results.jsonl");
     let mut results: Vec<ShapeResult> = Vec::new();
@@ -285,7 +298,7 @@ pub fn run(mut args: EvalArgs) -> anyhow::Result<()> {
                     return;
                 }
                 let result = match &jobs[i] {
-                    Job::Normals { name } => evaluate_normals(&args, &config, name),
+                    Job::Normals { name } => evaluate_normals(&args, &config, init.as_ref(), name),
                     Job::Denoise { name, clean, mesh } => {
                         evaluate_denoise(&config, args.denoise_data.as_deref().expect("denoise dir"), name, clean, mesh)
                     }

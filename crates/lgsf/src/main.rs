@@ -1,9 +1,10 @@
-//! `lgsf`: the one binary of the project: `lgsf serve | fit | eval | bench`.
+//! `lgsf`: the one binary of the project: `lgsf serve | fit | eval | bench | meta-train`.
 
 mod bench_cmd;
 mod config_flags;
 mod eval;
 mod fit_cmd;
+mod meta_train_cmd;
 mod serve;
 
 use clap::{Parser, Subcommand};
@@ -26,6 +27,8 @@ enum Command {
     Eval(eval::EvalArgs),
     /// Speed benchmarks.
     Bench(bench_cmd::BenchArgs),
+    /// Learn an initialization of the field from a corpus of clouds (Reptile).
+    MetaTrain(meta_train_cmd::MetaTrainArgs),
 }
 
 fn main() -> anyhow::Result<()> {
@@ -35,5 +38,6 @@ fn main() -> anyhow::Result<()> {
         Command::Fit(args) => fit_cmd::run(args),
         Command::Eval(args) => eval::run(args),
         Command::Bench(args) => bench_cmd::run(args),
+        Command::MetaTrain(args) => meta_train_cmd::run(args),
     }
 }
