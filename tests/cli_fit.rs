@@ -130,7 +130,7 @@ fn eval_reports_rmse_per_variant() {
 }
 
 #[test]
-fn meta_train_learns_an_init_that_fit_and_eval_start_from() {
+fn meta_train_learns_an_init_that_a_fit_starts_from() {
     let dir = tempfile::tempdir().unwrap();
     let corpus = dir.path().join("corpus");
     std::fs::create_dir(&corpus).unwrap();
@@ -152,7 +152,9 @@ fn meta_train_learns_an_init_that_fit_and_eval_start_from() {
     let field = lgsf_fit::field_from_bytes(&whole).unwrap();
     assert!(field.is_learned_init());
     assert_eq!(field.provenance["outer_done"], "2");
-    assert_eq!(field.provenance["corpus"], r#"["a","b"]"#, "only the clouds, in name order");
+    let corpus: Vec<String> = serde_json::from_str(&field.provenance["corpus"]).unwrap();
+    assert_eq!(corpus.len(), 2, "only the clouds, in name order: {corpus:?}");
+    assert!(corpus[0].starts_with("a 600 ") && corpus[1].starts_with("b 700 "), "{corpus:?}");
     assert!(field.provenance["command"].contains("meta-train"));
     // a finished run resumed does nothing more; another run's settings are refused
     let again = train("2", &["--resume"]);
@@ -161,7 +163,8 @@ fn meta_train_learns_an_init_that_fit_and_eval_start_from() {
     let other = train("3", &["--resume"]);
     assert!(!other.status.success());
     assert!(String::from_utf8_lossy(&other.stderr).contains("cannot resume"), "{}", String::from_utf8_lossy(&other.stderr));
-    // a cloud far from the corpus clouds' frame starts from it in its own frame
+    // a learned init is used in the cloud's own frame: its file's frame (the identity) is far
+    // from this cloud, which a field of one cloud would refuse
     let cloud = dir.path().join("far.ply");
     write_sphere_ply(&cloud, 800);
     let out = dir.path().join("out");
@@ -173,6 +176,22 @@ fn meta_train_learns_an_init_that_fit_and_eval_start_from() {
     assert!(fit.status.success(), "{}", String::from_utf8_lossy(&fit.stderr));
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["steps_run"], 40, "the configured schedule, not a warm start's");
+    // `init meta`, the shipped initialization, gives another fit than the sphere; a network
+    // it was not made for is refused
+    let normals_with = |init: &str| {
+        let dir_out = dir.path().join(format!("out-{init}"));
+        let status = lgsf()
+            .args(["fit", cloud.to_str().unwrap(), "-o", dir_out.to_str().unwrap(), "--quiet", "--preset", "fast", "--max-iter", "20", "--tasks", "normals"])
+            .args(["--init", init])
+            .status()
+            .unwrap();
+        assert!(status.success());
+        lgsf_io::read_point_cloud(&dir_out.join("normals.ply")).unwrap().normals.unwrap()
+    };
+    assert_ne!(normals_with("meta"), normals_with("sphere"));
+    let tiny = lgsf().args(["fit", cloud.to_str().unwrap(), "-o", out.to_str().unwrap(), "--preset", "tiny", "--init", "meta"]).output().unwrap();
+    assert!(!tiny.status.success());
+    assert!(String::from_utf8_lossy(&tiny.stderr).contains("use init `sphere`"), "{}", String::from_utf8_lossy(&tiny.stderr));
     // the field of one cloud is not a learned initialization for a whole benchmark
     let report = dir.path().join("report");
     let data = dir.path().join("data");

@@ -1,5 +1,6 @@
 //! Records the commit the binary is built from (`LGSF_COMMIT`, with `-dirty` for uncommitted
-//! changes; `unknown` outside a git checkout), for the provenance of the files it writes.
+//! changes to tracked files as of the last change cargo saw under `crates/` or in git's
+//! index; `unknown` outside a git checkout), for the provenance of the files it writes.
 
 fn main() {
     let git = |args: &[&str]| {
@@ -14,5 +15,6 @@ fn main() {
     if let Some(dir) = git(&["rev-parse", "--git-dir"]) {
         println!("cargo:rerun-if-changed={dir}/HEAD");
         println!("cargo:rerun-if-changed={dir}/index");
+        println!("cargo:rerun-if-changed=..");
     }
 }

@@ -17,7 +17,7 @@ use lgsf_io::PointCloud;
 use rand::seq::index::sample;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use std::collections::BTreeMap;
 
 /// The learned initialization that ships with lgsf (`FitConfig::init` `meta`), read once.
@@ -32,8 +32,7 @@ const SHIPPED_INIT: &[u8] = include_bytes!("../assets/meta-init.safetensors");
 
 /// The settings of a meta-training run (the inner fits' own settings are a [`FitConfig`]:
 /// its `max_iter`, warm-up and learning rate are the inner loop's schedule).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct MetaParams {
     /// Outer steps: moves of the initialization.
     pub outer_steps: usize,
@@ -122,6 +121,15 @@ impl MetaTask {
         &self.name
     }
 
+    /// What the run records of this cloud: its name, the points its fits see and an FNV-1a
+    /// hash of them, so that a resumed run can tell another cloud of the same name.
+    pub fn record(&self) -> String {
+        let hash = self.points.iter().flatten().fold(0xcbf2_9ce4_8422_2325u64, |h, v| {
+            v.to_bits().to_le_bytes().iter().fold(h, |h, &b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
+        });
+        format!("{} {} {hash:016x}", self.name, self.points.len())
+    }
+
     /// Whether its inner fits run with the noisy profile.
     pub fn is_noisy(&self) -> bool {
         self.noisy
@@ -175,7 +183,7 @@ pub struct MetaStepReport {
     pub step: usize,
     /// The clouds fitted, by name.
     pub clouds: Vec<String>,
-    /// The mean final loss of their inner fits (of those that did not diverge).
+    /// The mean final loss of their inner fits that did not diverge (NaN when none).
     pub mean_loss: f64,
     /// Inner fits that diverged and were left out of the move.
     pub diverged: usize,
@@ -254,7 +262,7 @@ pub fn meta_train(
         let report = MetaStepReport {
             step,
             clouds: chosen.iter().map(|&i| tasks[i].name.clone()).collect(),
-            mean_loss: fitted.iter().map(|(_, l)| l).sum::<f64>() / fitted.len().max(1) as f64,
+            mean_loss: if fitted.is_empty() { f64::NAN } else { fitted.iter().map(|(_, l)| l).sum::<f64>() / fitted.len() as f64 },
             diverged: results.len() - fitted.len(),
             step_size,
             mean_move,
@@ -314,10 +322,8 @@ pub fn resume_from(field: &StoredField, params: &MetaParams, config: &FitConfig,
             return Err(format!("its `{key}` differs from this run's"));
         }
     }
+    // `outer_steps` is part of `meta_params`, so a matching file never ran more
     let outer_done: usize = recorded("outer_done").parse().map_err(|_| "its `outer_done` is not a count".to_owned())?;
-    if outer_done > params.outer_steps {
-        return Err(format!("it ran {outer_done} outer steps, more than this run's {}", params.outer_steps));
-    }
     Ok(MetaState { net: field.net.clone(), outer_done })
 }
 
@@ -383,11 +389,10 @@ mod tests {
         assert!(reports.iter().all(|r| r.clouds.len() == 2 && r.diverged == 0 && r.mean_loss.is_finite() && r.mean_move > 0.0));
         assert!((reports[0].step_size - 0.5).abs() < 1e-12 && (reports[3].step_size - 0.125).abs() < 1e-12, "linear decrease");
         // stopped after two steps and resumed from the file
-        let stop = MetaParams { outer_steps: 4, ..params.clone() };
         let mut halfway = None;
         let halted = meta_train(
             &tasks,
-            &stop,
+            &params,
             start,
             2,
             &mut |s, _| {

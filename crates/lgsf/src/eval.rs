@@ -8,7 +8,7 @@
 
 use crate::config_flags::ConfigFlags;
 use anyhow::Context as _;
-use lgsf_fit::{fit, fit_from, read_field, CancelToken, FitConfig, Progress, StopReason, StoredField, Task};
+use lgsf_fit::{fit_from, read_field, CancelToken, FitConfig, Progress, StopReason, StoredField, Task};
 use lgsf_geom::{bounding_box, denoise_errors, normal_errors, sample_surface, surface_errors};
 use lgsf_io::{read_mesh_ply, read_pcpnet_normals, read_pcpnet_points, read_shape_list, PointCloud};
 use rand::SeedableRng;
@@ -186,7 +186,7 @@ fn bounding_box_diagonal(points: &[[f64; 3]]) -> f64 {
     bounding_box(points).map_or(0.0, |(lo, hi)| (0..3).map(|c| (hi[c] - lo[c]).powi(2)).sum::<f64>().sqrt())
 }
 
-fn evaluate_denoise(config: &FitConfig, dir: &Path, name: &str, clean: &Path, mesh: &Path) -> anyhow::Result<ShapeResult> {
+fn evaluate_denoise(config: &FitConfig, init: Option<&StoredField>, dir: &Path, name: &str, clean: &Path, mesh: &Path) -> anyhow::Result<ShapeResult> {
     let noisy = read_pcpnet_points(&dir.join(format!("{name}.xyz")))?;
     let clean = read_pcpnet_points(clean)?;
     let truth = read_mesh_ply(mesh)?;
@@ -194,7 +194,7 @@ fn evaluate_denoise(config: &FitConfig, dir: &Path, name: &str, clean: &Path, me
     config.tasks = vec![Task::Denoise];
     let cloud = PointCloud::from_positions(noisy);
     let start = Instant::now();
-    let out = fit(&cloud, &config, &|_: &Progress| {}, &CancelToken::new()).with_context(|| format!("fitting {name}"))?;
+    let out = fit_from(&cloud, &config, init, &|_: &Progress| {}, &CancelToken::new()).with_context(|| format!("fitting {name}"))?;
     let seconds = start.elapsed().as_secs_f64();
     let denoised = out.denoised.expect("denoise task requested");
     let e = denoise_errors(&denoised.positions, &clean, &truth);
@@ -255,7 +255,7 @@ pub fn run(mut args: EvalArgs) -> anyhow::Result<()> {
         Some(path) => {
             let field = read_field(path).with_context(|| format!("reading {}", path.display()))?;
             anyhow::ensure!(field.is_learned_init(), "{} is the field of one cloud, not a learned initialization (`lgsf meta-train`)", path.display());
-            field.check_architecture(&config)?;
+            field.check_architecture(&config).with_context(|| format!("starting from {}", path.display()))?;
             Some(field)
         }
         None => None,
@@ -300,7 +300,7 @@ pub fn run(mut args: EvalArgs) -> anyhow::Result<()> {
                 let result = match &jobs[i] {
                     Job::Normals { name } => evaluate_normals(&args, &config, init.as_ref(), name),
                     Job::Denoise { name, clean, mesh } => {
-                        evaluate_denoise(&config, args.denoise_data.as_deref().expect("denoise dir"), name, clean, mesh)
+                        evaluate_denoise(&config, init.as_ref(), args.denoise_data.as_deref().expect("denoise dir"), name, clean, mesh)
                     }
                 };
                 match result {

@@ -18,9 +18,10 @@ pub struct FitArgs {
     /// Print no progress.
     #[arg(short, long)]
     quiet: bool,
-    /// Start from the field of an earlier fit: its `field.safetensors`, or the output
-    /// directory that holds it. The cloud must lie where that fit's cloud lay, and the
-    /// configuration must have the field's architecture.
+    /// Start from the field of an earlier fit (its `field.safetensors`, or the output
+    /// directory that holds it; the cloud must lie where that fit's cloud lay) or from a
+    /// learned initialization (`lgsf meta-train`'s output, used in the cloud's own frame).
+    /// The configuration must have the field's architecture.
     #[arg(long, value_name = "FIELD")]
     init_from: Option<PathBuf>,
     #[command(flatten)]

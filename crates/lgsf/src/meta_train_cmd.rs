@@ -3,7 +3,7 @@
 
 use crate::config_flags::ConfigFlags;
 use anyhow::Context as _;
-use lgsf_fit::{learned_init_to_bytes, meta_train, read_field, resume_from, CancelToken, FitError, MetaParams, MetaState, MetaTask};
+use lgsf_fit::{learned_init_to_bytes, meta_train, read_field, resume_from, CancelToken, FitError, Init, MetaParams, MetaState, MetaTask};
 use std::collections::BTreeMap;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -11,8 +11,9 @@ use std::path::{Path, PathBuf};
 /// Arguments of `lgsf meta-train`.
 #[derive(clap::Args)]
 pub struct MetaTrainArgs {
-    /// Folders of corpus clouds (.ply, .xyz, .txt, .pts; other files are skipped), or single
-    /// clouds; every cloud of them, in name order.
+    /// Folders of corpus clouds (.ply, .xyz, .txt, .pts, .xyzn, .asc; other files are
+    /// skipped), or single clouds; every cloud of them, in name order. Base names must be
+    /// unique.
     #[arg(long, required = true, num_args = 1..)]
     corpus: Vec<PathBuf>,
     /// Only the clouds whose base names this file lists (one per line), in its order.
@@ -45,8 +46,9 @@ pub struct MetaTrainArgs {
     /// Append one JSON line per outer step to this file.
     #[arg(long)]
     log: Option<PathBuf>,
-    /// The inner fits' configuration: the preset's training with `--max-iter` steps (the
-    /// noisy profile applied per cloud, as in a fit).
+    /// The inner fits' configuration: the preset's network, batch, loss and training with
+    /// `--max-iter` steps (the noisy profile applied per cloud, as in a fit), seeded by
+    /// `--seed`; the settings of a fit's outputs (tasks, orientation, meshing) do not apply.
     #[command(flatten)]
     config: ConfigFlags,
 }
@@ -78,6 +80,10 @@ fn corpus_files(args: &MetaTrainArgs) -> anyhow::Result<Vec<(String, PathBuf)>> 
         named = picked;
     }
     anyhow::ensure!(!named.is_empty(), "the corpus holds no clouds");
+    let mut seen = std::collections::HashSet::new();
+    if let Some((name, _)) = named.iter().find(|(n, _)| !seen.insert(n.clone())) {
+        anyhow::bail!("two corpus clouds are called `{name}`: base names must be unique");
+    }
     Ok(named)
 }
 
@@ -90,17 +96,17 @@ fn write_file(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 pub fn run(args: MetaTrainArgs) -> anyhow::Result<()> {
     // one inner fit per thread; the thread count is not part of the run
     let config = lgsf_fit::FitConfig { threads: 1, ..args.config.resolve()? };
+    anyhow::ensure!(config.init == Init::Sphere, "meta-train starts from the sphere: --init meta does not apply");
+    anyhow::ensure!(
+        config.time_budget_s.is_none() && !config.stop_on_convergence,
+        "the inner fits run their whole schedule: --time-budget-s and --stop-on-convergence do not apply"
+    );
     // the run's seed is the configuration's (`--seed`)
     let params = MetaParams { outer_steps: args.outer_steps, clouds_per_step: args.clouds_per_step, meta_step: args.meta_step, query_pool: args.meta_query_pool, seed: config.seed };
     let files = corpus_files(&args)?;
     params.validate(files.len())?;
-    let names: Vec<String> = files.iter().map(|(n, _)| n.clone()).collect();
-    let state = if args.resume && args.output.exists() {
-        let field = read_field(&args.output)?;
-        resume_from(&field, &params, &config, &names).map_err(|why| anyhow::anyhow!("cannot resume from {}: {why}", args.output.display()))?
-    } else {
-        MetaState::initial(&config, params.seed)
-    };
+    let folder = args.output.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    anyhow::ensure!(folder.is_dir(), "the folder of {} does not exist", args.output.display());
     eprintln!("preparing {} corpus clouds", files.len());
     let tasks: Vec<MetaTask> = files
         .iter()
@@ -110,17 +116,24 @@ pub fn run(args: MetaTrainArgs) -> anyhow::Result<()> {
             MetaTask::new(name, &cloud, &config, &params, params.seed ^ i as u64).with_context(|| format!("preparing {}", path.display()))
         })
         .collect::<anyhow::Result<_>>()?;
+    let corpus: Vec<String> = tasks.iter().map(MetaTask::record).collect();
+    let state = if args.resume && args.output.exists() {
+        let field = read_field(&args.output).with_context(|| format!("resuming from {}", args.output.display()))?;
+        resume_from(&field, &params, &config, &corpus).map_err(|why| anyhow::anyhow!("cannot resume from {}: {why}", args.output.display()))?
+    } else {
+        MetaState::initial(&config, params.seed)
+    };
     let noisy = tasks.iter().filter(|t| t.is_noisy()).count();
     eprintln!("{} clouds ({noisy} with the noisy profile), outer steps {} to {}", tasks.len(), state.outer_done, params.outer_steps);
     let provenance = BTreeMap::from([
         ("source".to_owned(), "lgsf meta-train".to_owned()),
-        ("command".to_owned(), std::env::args().collect::<Vec<_>>().join(" ")),
+        ("command".to_owned(), std::env::args_os().map(|a| a.to_string_lossy().into_owned()).collect::<Vec<_>>().join(" ")),
         ("commit".to_owned(), env!("LGSF_COMMIT").to_owned()),
         ("created_by".to_owned(), format!("lgsf {}", env!("CARGO_PKG_VERSION"))),
     ]);
     let save = |state: &MetaState| -> Result<(), FitError> {
-        let bytes = learned_init_to_bytes(state, &params, &config, &names, &provenance)?;
-        Ok(write_file(&args.output, &bytes)?)
+        let bytes = learned_init_to_bytes(state, &params, &config, &corpus, &provenance).map_err(|e| FitError::Io(std::io::Error::other(e)))?;
+        write_file(&args.output, &bytes).map_err(|e| FitError::Io(std::io::Error::new(e.kind(), format!("{}: {e}", args.output.display()))))
     };
     let mut log = match &args.log {
         Some(path) => Some(std::fs::OpenOptions::new().create(true).append(true).open(path).with_context(|| format!("opening {}", path.display()))?),
@@ -136,10 +149,11 @@ pub fn run(args: MetaTrainArgs) -> anyhow::Result<()> {
         workers,
         &mut |state, report| {
             eprintln!(
-                "outer step {}/{}: loss {:.5}, mean move {:.2e}, step size {:.3}, {} ({:.0} s)",
+                "outer step {}/{}: loss {:.5}, {} diverged, mean move {:.2e}, step size {:.3}, {} ({:.0} s)",
                 report.step + 1,
                 params.outer_steps,
                 report.mean_loss,
+                report.diverged,
                 report.mean_move,
                 report.step_size,
                 report.clouds.join(", "),
