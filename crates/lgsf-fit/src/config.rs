@@ -568,6 +568,11 @@ impl FitConfig {
         }
     }
 
+    /// The network shape this configuration asks for.
+    pub fn architecture(&self) -> crate::network::Architecture {
+        crate::network::Architecture { hidden: self.hidden_layers, width: self.hidden_width, skip: self.skip_layer }
+    }
+
     /// Checks that the shipped learned initialization fits this configuration's network.
     fn check_shipped_init(&self) -> Result<(), ConfigError> {
         crate::meta::shipped_init()

@@ -9,7 +9,8 @@
 //! thread of its own, so the result does not depend on the thread count either; a run
 //! resumed from a checkpoint continues exactly where it stopped.
 
-use crate::network::{Architecture, Mlp};
+use crate::network::Mlp;
+use crate::pipeline::{query_sampling, subsample};
 use crate::train::{Schedule, Trainer, TrainingSet};
 use crate::{field_to_bytes, CancelToken, FieldError, FitConfig, FitError, StoredField, LEARNED_INIT_KIND};
 use lgsf_geom::{build_query_set, noise_ratio, Normalization, PointIndex, QuerySampling, QuerySet, NOISE_NEIGHBOURS, NOISE_SAMPLES};
@@ -101,17 +102,11 @@ impl MetaTask {
         lgsf_io::validate_cloud(cloud, name).map_err(|e| FitError::InvalidInput(e.to_string()))?;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let unit = Normalization::from_points(&cloud.positions).apply_all(&cloud.positions);
-        let points: Vec<[f32; 3]> = if unit.len() > config.max_fit_points {
-            let mut idx = sample(&mut rng, unit.len(), config.max_fit_points).into_vec();
-            idx.sort_unstable();
-            idx.into_iter().map(|i| unit[i]).collect()
-        } else {
-            unit
-        };
+        let points = subsample(&unit, config.max_fit_points, &mut rng);
         let index = PointIndex::new(&points);
         let ratio = noise_ratio(&points, &index, NOISE_NEIGHBOURS, NOISE_SAMPLES);
         let (noisy, config) = (config.is_noisy(ratio), config.adapted_to_noise(ratio));
-        let sampling = QuerySampling { dis_k: config.dis_k, scale_base: config.query_scale, pool: params.query_pool, knn_k: config.knn_k };
+        let sampling = QuerySampling { pool: params.query_pool, ..query_sampling(&config) };
         let queries = build_query_set(&points, &index, &sampling, &mut rng);
         Ok(Self { name: name.to_owned(), points, queries, config, noisy })
     }
@@ -171,8 +166,7 @@ impl MetaState {
     /// The start of a run: the fit's initial sphere for `config` (its architecture,
     /// `init_radius`) drawn from `seed`.
     pub fn initial(config: &FitConfig, seed: u64) -> Self {
-        let arch = Architecture { hidden: config.hidden_layers, width: config.hidden_width, skip: config.skip_layer };
-        Self { net: Mlp::new(arch, config.init_radius, &mut ChaCha8Rng::seed_from_u64(seed)), outer_done: 0 }
+        Self { net: Mlp::new(config.architecture(), config.init_radius, &mut ChaCha8Rng::seed_from_u64(seed)), outer_done: 0 }
     }
 }
 
@@ -194,19 +188,19 @@ pub struct MetaStepReport {
 }
 
 /// Runs the outer steps from `state.outer_done` to `params.outer_steps` over `tasks` with
-/// `threads` inner fits at a time, calling `after_step` after each (to report and to write
+/// `workers` inner fits at a time, calling `after_step` after each (to report and to write
 /// checkpoints; an error from it ends the run). The tasks must have been prepared with the
 /// same configuration, whose architecture `state.net` has.
 pub fn meta_train(
     tasks: &[MetaTask],
     params: &MetaParams,
     mut state: MetaState,
-    threads: usize,
+    workers: usize,
     after_step: &mut dyn FnMut(&MetaState, &MetaStepReport) -> Result<(), FitError>,
     cancel: &CancelToken,
 ) -> Result<MetaState, FitError> {
     params.validate(tasks.len())?;
-    let pools: Vec<rayon::ThreadPool> = (0..threads.max(1).min(params.clouds_per_step))
+    let pools: Vec<rayon::ThreadPool> = (0..workers.max(1).min(params.clouds_per_step))
         .map(|i| rayon::ThreadPoolBuilder::new().num_threads(1).thread_name(move |_| format!("lgsf-meta-{i}")).build())
         .collect::<Result<_, _>>()
         .map_err(|e| FitError::Io(std::io::Error::other(e)))?;

@@ -175,17 +175,26 @@ impl FitInput {
     fn new(points: &[[f32; 3]], config: &FitConfig, stages: &mut Stages<'_>, rng: &mut ChaCha8Rng) -> Result<Self, FitError> {
         stages.run(Stage::Sampling, |st| {
             st.report(Stage::Sampling, 0, 1, None);
-            let points: Vec<[f32; 3]> = if points.len() > config.max_fit_points {
-                let mut idx = sample(rng, points.len(), config.max_fit_points).into_vec();
-                idx.sort_unstable();
-                idx.into_iter().map(|i| points[i]).collect()
-            } else {
-                points.to_vec()
-            };
+            let points = subsample(points, config.max_fit_points, rng);
             let index = PointIndex::new(&points);
             Ok(Self { points, index })
         })
     }
+}
+
+/// At most `max` of `points`, drawn without replacement and kept in their order.
+pub(crate) fn subsample(points: &[[f32; 3]], max: usize, rng: &mut ChaCha8Rng) -> Vec<[f32; 3]> {
+    if points.len() <= max {
+        return points.to_vec();
+    }
+    let mut idx = sample(rng, points.len(), max).into_vec();
+    idx.sort_unstable();
+    idx.into_iter().map(|i| points[i]).collect()
+}
+
+/// How `config` samples the query set Q.
+pub(crate) fn query_sampling(config: &FitConfig) -> QuerySampling {
+    QuerySampling { dis_k: config.dis_k, scale_base: config.query_scale, pool: config.query_pool, knn_k: config.knn_k }
 }
 
 /// Builds Q and trains a network on `input` (the Sampling stage began in [`FitInput::new`]),
@@ -202,8 +211,7 @@ fn fit_field(
 ) -> Result<FittedField, FitError> {
     let FitInput { points: fit_points, index } = input;
     let queries = stages.run(Stage::Sampling, |st| {
-        let params = QuerySampling { dis_k: config.dis_k, scale_base: config.query_scale, pool: config.query_pool, knn_k: config.knn_k };
-        let queries = build_query_set(&fit_points, &index, &params, rng);
+        let queries = build_query_set(&fit_points, &index, &query_sampling(config), rng);
         st.report(Stage::Sampling, 1, 1, None);
         Ok(queries)
     })?;

@@ -88,7 +88,7 @@ impl StoredField {
 
     /// Checks that the field has the network shape `config` asks for.
     pub fn check_architecture(&self, config: &FitConfig) -> Result<(), FieldError> {
-        let expected = Architecture { hidden: config.hidden_layers, width: config.hidden_width, skip: config.skip_layer };
+        let expected = config.architecture();
         let found = self.net.architecture();
         let whole = Mlp::from_params(found, self.net.params.clone()).is_some();
         if found == expected && whole {

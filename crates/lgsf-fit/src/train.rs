@@ -4,7 +4,7 @@
 
 use crate::linalg::vectorized;
 use crate::losses::{project, step_loss, LossWeights, QueryGrad, QueryRow, V3};
-use crate::network::{Architecture, Mlp, Workspace};
+use crate::network::{Mlp, Workspace};
 use crate::{FitConfig, LossTerms};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -165,7 +165,7 @@ pub struct Trainer {
 impl Trainer {
     /// A freshly initialised network and its buffers for `config`'s batch sizes.
     pub fn new(config: &FitConfig, rng: &mut impl Rng) -> Self {
-        let arch = Architecture { hidden: config.hidden_layers, width: config.hidden_width, skip: config.skip_layer };
+        let arch = config.architecture();
         let net = Mlp::new(arch, config.init_radius, rng);
         let (bq, bp) = (config.queries_per_step, config.points_per_step);
         let mut scales = vec![1, (config.knn_k / 2).max(1), config.knn_k];

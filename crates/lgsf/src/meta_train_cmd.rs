@@ -70,6 +70,11 @@ fn corpus_files(args: &MetaTrainArgs) -> anyhow::Result<Vec<(String, PathBuf)>> 
         }
     }
     let mut named: Vec<(String, PathBuf)> = files.into_iter().map(|p| (p.file_stem().map_or(String::new(), |s| s.to_string_lossy().into_owned()), p)).collect();
+    // before a list picks among them: a listed name must mean one cloud
+    let mut seen = std::collections::HashSet::new();
+    if let Some((name, _)) = named.iter().find(|(n, _)| !seen.insert(n.clone())) {
+        anyhow::bail!("two corpus clouds are called `{name}`: base names must be unique");
+    }
     if let Some(list) = &args.list {
         let wanted = lgsf_io::read_shape_list(list)?;
         let mut picked = Vec::with_capacity(wanted.len());
@@ -80,16 +85,7 @@ fn corpus_files(args: &MetaTrainArgs) -> anyhow::Result<Vec<(String, PathBuf)>> 
         named = picked;
     }
     anyhow::ensure!(!named.is_empty(), "the corpus holds no clouds");
-    let mut seen = std::collections::HashSet::new();
-    if let Some((name, _)) = named.iter().find(|(n, _)| !seen.insert(n.clone())) {
-        anyhow::bail!("two corpus clouds are called `{name}`: base names must be unique");
-    }
     Ok(named)
-}
-
-/// Writes `bytes` to `path` atomically.
-fn write_file(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
-    lgsf_io::write_atomically(path, |w| w.write_all(bytes))
 }
 
 /// Runs `lgsf meta-train`.
@@ -133,7 +129,7 @@ pub fn run(args: MetaTrainArgs) -> anyhow::Result<()> {
     ]);
     let save = |state: &MetaState| -> Result<(), FitError> {
         let bytes = learned_init_to_bytes(state, &params, &config, &corpus, &provenance).map_err(|e| FitError::Io(std::io::Error::other(e)))?;
-        write_file(&args.output, &bytes).map_err(|e| FitError::Io(std::io::Error::new(e.kind(), format!("{}: {e}", args.output.display()))))
+        lgsf_io::write_atomically(&args.output, |w| w.write_all(&bytes)).map_err(|e| FitError::Io(std::io::Error::new(e.kind(), format!("{}: {e}", args.output.display()))))
     };
     let mut log = match &args.log {
         Some(path) => Some(std::fs::OpenOptions::new().create(true).append(true).open(path).with_context(|| format!("opening {}", path.display()))?),
