@@ -61,7 +61,7 @@ fn fit_writes_every_result_in_input_coordinates() {
     assert!(summary["stage_seconds"].as_array().unwrap().len() >= 4);
     assert_eq!(summary["orientation_flipped"], 0, "the tiny preset only rates the signs of an outward sphere");
     assert_eq!(summary["orientation_inverted"], false);
-    assert_eq!(summary["local_fit_points"], 0, "the tiny preset keeps the field's directions");
+    assert_eq!((&summary["local_fit_points"], &summary["jet_points"]), (&0.into(), &0.into()), "the tiny preset keeps the field's directions");
     let mean = summary["mean_confidence"].as_f64().unwrap();
     let expected = confidence.iter().map(|&c| f64::from(c)).sum::<f64>() / 1500.0;
     assert!((mean - expected).abs() < 1e-6, "{mean} vs {expected}");
@@ -148,6 +148,21 @@ fn meta_train_learns_an_init_that_a_fit_starts_from() {
     };
     let first = train("2", &[]);
     assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
+    // `fast` starts its fits from the shipped initialization; meta-training with it starts from
+    // the sphere, and an explicit `--init meta` is refused
+    let from_fast = |extra: &[&str]| {
+        let out = dir.path().join("from-fast.safetensors");
+        lgsf()
+            .args(["meta-train", "--corpus", corpus.to_str().unwrap(), "-o", out.to_str().unwrap(), "--outer-steps", "1"])
+            .args(["--clouds-per-step", "1", "--meta-query-pool", "3000", "--preset", "fast", "--max-iter", "2"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let fast = from_fast(&[]);
+    assert!(fast.status.success(), "{}", String::from_utf8_lossy(&fast.stderr));
+    let refused = from_fast(&["--init", "meta"]);
+    assert!(!refused.status.success() && String::from_utf8_lossy(&refused.stderr).contains("--init meta does not apply"), "{}", String::from_utf8_lossy(&refused.stderr));
     let whole = std::fs::read(&init).unwrap();
     let field = lgsf_fit::field_from_bytes(&whole).unwrap();
     assert!(field.is_learned_init());
@@ -176,13 +191,14 @@ fn meta_train_learns_an_init_that_a_fit_starts_from() {
     assert!(fit.status.success(), "{}", String::from_utf8_lossy(&fit.stderr));
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["steps_run"], 40, "the configured schedule, not a warm start's");
-    // `init meta`, the shipped initialization, gives another fit than the sphere; a network
-    // it was not made for is refused
+    // `init meta`, the shipped initialization, gives another fit than the sphere (the field's
+    // own normals: on a sphere the jets would give both the same directions); a network it
+    // was not made for is refused
     let normals_with = |init: &str| {
         let dir_out = dir.path().join(format!("out-{init}"));
         let status = lgsf()
             .args(["fit", cloud.to_str().unwrap(), "-o", dir_out.to_str().unwrap(), "--quiet", "--preset", "fast", "--max-iter", "20", "--tasks", "normals"])
-            .args(["--init", init])
+            .args(["--init", init, "--local-fit", "false", "--jet-directions", "false"])
             .status()
             .unwrap();
         assert!(status.success());

@@ -11,7 +11,7 @@ const MAX_DENOISE_ROUNDS: usize = 10;
 const MAX_TIME_BUDGET_S: f64 = 30.0 * 86_400.0;
 
 /// The fields the noisy profile replaces, with their `noisy_*` counterparts.
-const NOISY_COUNTERPARTS: [(&str, &str); 9] = [
+const NOISY_COUNTERPARTS: [(&str, &str); 10] = [
     ("max_iter", "noisy_max_iter"),
     ("knn_k", "noisy_knn_k"),
     ("kappa", "noisy_kappa"),
@@ -21,6 +21,7 @@ const NOISY_COUNTERPARTS: [(&str, &str); 9] = [
     ("orientation_evidence", "noisy_orientation_evidence"),
     ("orientation_threshold", "noisy_orientation_threshold"),
     ("local_fit", "noisy_local_fit"),
+    ("jet_directions", "noisy_jet_directions"),
 ];
 
 /// What a fit produces beyond the fitted field.
@@ -228,6 +229,15 @@ pub struct FitConfig {
     /// checked by the visibility check afterwards (BENCHMARKS.md, "Clean and low-noise clouds: discs, sheets and
     /// local planes").
     pub local_fit: bool,
+    /// After the sign check, give every point the direction of its adaptive-scale jet
+    /// (`lgsf_geom::adaptive_jets`: a degree-2 fit at the largest of 10 to 64 nearest points
+    /// that face its way whose residual the local noise explains), on the side of its
+    /// checked normal; points without a jet keep theirs (BENCHMARKS.md, "Local jets").
+    pub jet_directions: bool,
+    /// `jet_directions` for a noisy cloud.
+    pub noisy_jet_directions: bool,
+    /// How many times the local noise level a jet's residual variance may be (1 to 100).
+    pub jet_noise_factor: f64,
     /// Points in each local plane fit, the point included (4 to 64).
     pub local_fit_neighbours: usize,
     /// Largest surface variation `lambda_min / sum lambda` (0 to 1/3) of a resolved patch.
@@ -317,6 +327,9 @@ impl FitConfig {
             orient_by_visibility: false,
             orientation_evidence: SignEvidence::Neighbours,
             local_fit: false,
+            jet_directions: false,
+            noisy_jet_directions: false,
+            jet_noise_factor: 1.5,
             local_fit_neighbours: 10,
             local_fit_max_variation: 0.005,
             local_fit_min_disagreement_deg: 15.0,
@@ -390,7 +403,20 @@ impl FitConfig {
             // clouds match the field against the 1, 2 and 4 nearest raw points (K 4): sharper
             // detail over 35,000 steps (BENCHMARKS.md, "K 4 for clean and low-noise clouds").
             Preset::Default => Self { max_iter: 35_000, warm_up: 3_500, knn_k: 4, ..small_batch.clone() },
-            Preset::Fast => Self { max_iter: 8_500, warm_up: 850, warm_start_max_iter: 1_000, ..small_batch },
+            // 1,500 steps for every cloud from the learned initialization; on clean and
+            // low-noise clouds the signs are checked on the planes of every flat neighbourhood
+            // and the directions are then the adaptive jets' (BENCHMARKS.md, "Local jets").
+            Preset::Fast => Self {
+                max_iter: 1_500,
+                warm_up: 150,
+                noisy_max_iter: 1_500,
+                init: Init::Meta,
+                local_fit_max_variation: 0.05,
+                local_fit_min_disagreement_deg: 0.0,
+                jet_directions: true,
+                warm_start_max_iter: 1_000,
+                ..small_batch
+            },
             Preset::Tiny => Self {
                 hidden_layers: 4,
                 hidden_width: 64,
@@ -527,9 +553,10 @@ impl FitConfig {
         }
         let local_ok = (4..=64).contains(&self.local_fit_neighbours)
             && (0.0..=1.0 / 3.0).contains(&self.local_fit_max_variation)
-            && (0.0..=90.0).contains(&self.local_fit_min_disagreement_deg);
+            && (0.0..=90.0).contains(&self.local_fit_min_disagreement_deg)
+            && (1.0..=100.0).contains(&self.jet_noise_factor);
         if !local_ok {
-            return fail("local_fit_neighbours must be in 4..=64, local_fit_max_variation in [0, 1/3] and local_fit_min_disagreement_deg in [0, 90]");
+            return fail("local_fit_neighbours must be in 4..=64, local_fit_max_variation in [0, 1/3], local_fit_min_disagreement_deg in [0, 90] and jet_noise_factor in [1, 100]");
         }
         if self.progress_every < 1 {
             return fail("progress_every must be at least 1");
@@ -564,6 +591,7 @@ impl FitConfig {
             orientation_evidence: self.noisy_orientation_evidence,
             orientation_threshold: self.noisy_orientation_threshold,
             local_fit: self.noisy_local_fit,
+            jet_directions: self.noisy_jet_directions,
             ..self.clone()
         }
     }
@@ -669,6 +697,22 @@ mod tests {
         assert_eq!(c.warm_up, 5, "an explicit warm-up is kept");
         let c = FitConfig::from_params(&serde_json::json!({"preset": "tiny", "max_iter": 1})).unwrap();
         assert_eq!((c.max_iter, c.warm_up), (1, 0));
+    }
+
+    #[test]
+    fn fast_is_a_short_fit_from_the_learned_init_with_jets_on_clean_clouds() {
+        let c = FitConfig::preset(Preset::Fast);
+        assert_eq!((c.max_iter, c.warm_up, c.noisy_max_iter, c.init), (1_500, 150, 1_500, Init::Meta));
+        assert_eq!((c.local_fit, c.local_fit_max_variation, c.local_fit_min_disagreement_deg, c.jet_directions), (true, 0.05, 0.0, true));
+        let noisy = c.adapted_to_noise(1.0);
+        assert_eq!((noisy.max_iter, noisy.warm_up, noisy.local_fit, noisy.jet_directions), (1_500, 150, false, false), "noisy clouds keep the field's directions");
+        assert!(!FitConfig::preset(Preset::Default).jet_directions);
+        c.validate().unwrap();
+        for factor in [0.5, 101.0] {
+            assert!(FitConfig::from_params(&serde_json::json!({"jet_noise_factor": factor})).is_err());
+        }
+        let jet = FitConfig::from_params(&serde_json::json!({"jet_directions": true, "jet_noise_factor": 3.0})).unwrap();
+        assert_eq!((jet.jet_directions, jet.noisy_jet_directions, jet.jet_noise_factor), (true, true, 3.0), "an explicit value is meant for every cloud");
     }
 
     #[test]

@@ -102,7 +102,10 @@ pub struct FitSummary {
     pub mean_confidence: f64,
     /// Normals whose direction came from a local plane fit instead of the field
     /// (`FitConfig::local_fit`); the other `input_points - local_fit_points` are the field's.
+    /// Counted before the jets: with `jet_directions`, a jet's direction replaces a plane's.
     pub local_fit_points: usize,
+    /// Normals whose final direction is their adaptive jet's (`FitConfig::jet_directions`).
+    pub jet_points: usize,
     /// Training steps run, all rounds together (the field and every denoising refit).
     pub steps_run: usize,
     /// Why the field's training (the first round) ended.

@@ -3,12 +3,12 @@
 
 use crate::convergence::{ConvergenceParams, ConvergenceWatch, StopReason, TrainingPlan};
 use crate::inference::{aggregate_normals, project_points, sample_field, Aggregation, FieldSample, EVAL_CHUNK};
-use crate::local_directions::{take_resolved_planes, LocalFitParams};
+use crate::local_directions::{take_jets, take_resolved_planes, LocalFitParams};
 use crate::network::{Mlp, Workspace};
 use crate::orientation::{check_orientation, OrientationCheck, OrientationParams};
 use crate::train::{Schedule, Trainer, TrainingSet};
 use crate::{CancelToken, FitConfig, Init, FitError, FitOutput, FitSummary, LossTerms, Progress, ProgressFn, SignEvidence, Stage, StoredField, Task, TrainingRound};
-use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, local_planes, noise_ratio, GridSpec, Normalization, PointIndex, QuerySampling, NOISE_NEIGHBOURS, NOISE_SAMPLES};
+use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, adaptive_jets, local_planes, noise_ratio, GridSpec, Normalization, PointIndex, QuerySampling, NOISE_NEIGHBOURS, NOISE_SAMPLES};
 use lgsf_io::{PointCloud, TriangleMesh};
 use rand::seq::index::sample;
 use rand::SeedableRng;
@@ -99,7 +99,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
         st.report(Stage::Inference, 1, 1, None);
         Ok((own, inward, oriented))
     })?;
-    let Oriented { normals, check: orientation, local_fit_points } = oriented;
+    let Oriented { normals, check: orientation, local_fit_points, jet_points } = oriented;
     check(cancel)?;
 
     let denoised = if config.wants(Task::Denoise) {
@@ -153,6 +153,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
             orientation_inverted: orientation.inverted,
             orientation_flipped: orientation.flipped,
             local_fit_points,
+            jet_points,
             mean_confidence,
             steps_run: training.iter().map(|r| r.steps_run).sum(),
             stop_reason: training[0].stop_reason,
@@ -354,13 +355,16 @@ struct Oriented {
     check: OrientationCheck,
     /// Normals whose direction a local plane fit gave.
     local_fit_points: usize,
+    /// Normals whose direction an adaptive jet gave.
+    jet_points: usize,
 }
 
 /// Outward normals from the field's inward ones at `points` (normalized): directions from
 /// local plane fits where they resolve the surface (`config.local_fit`), signs checked against
 /// the cloud's visibility (all flipped when it contradicts the cloud as a whole and
 /// `config.orient_globally`; flipped where it contradicts them when
-/// `config.orient_by_visibility`) and rated.
+/// `config.orient_by_visibility`) and rated, then the directions of adaptive jets on the
+/// checked sides (`config.jet_directions`).
 fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], config: &FitConfig) -> Oriented {
     let mut normals: Vec<[f32; 3]> = inward.iter().map(|n| n.map(|v| -v)).collect();
     let index = PointIndex::new(points);
@@ -380,7 +384,14 @@ fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], config: &FitConfig
         flip_threshold: config.orient_by_visibility.then_some(config.orientation_threshold),
     };
     let check = check_orientation(points, &mut normals, &index, params, planes.as_deref());
-    Oriented { normals, check, local_fit_points }
+    let jet_points = if config.jet_directions {
+        // each point's jet among the points on its side: the two sides of a thin wall apart
+        let jets = adaptive_jets(points, Some(&normals), &index, config.jet_noise_factor);
+        take_jets(&mut normals, &jets)
+    } else {
+        0
+    };
+    Oriented { normals, check, local_fit_points, jet_points }
 }
 
 /// Marching over the cloud's normalized bounding box padded by `mesh_padding`, mapped back.

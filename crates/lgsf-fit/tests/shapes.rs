@@ -177,6 +177,15 @@ fn a_clean_bowl_points_outward_inside_and_out() {
     let errors = normal_errors(&out.normals, &gt);
     assert!(errors.rmse_oriented < 30.0, "oriented RMSE {}", errors.rmse_oriented);
     assert!(out.summary.local_fit_points > 0, "the shell is resolved: some directions come from local planes");
+    // the same fit with jet directions: every point takes its jet, fitted among the points on
+    // its side of the wall (0.06 thick, about 1.3 spacings: every neighbourhood reaches
+    // across), on the side the check left; the walls' directions get about 3x closer
+    let with_jets = fit(&cloud, &FitConfig { jet_directions: true, ..c }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    assert_eq!(with_jets.summary.jet_points, 6000);
+    let same_side = out.normals.iter().zip(&with_jets.normals).all(|(a, b)| a[0] * b[0] + a[1] * b[1] + a[2] * b[2] >= 0.0);
+    assert!(same_side, "jets keep each checked sign");
+    let jet_errors = normal_errors(&with_jets.normals, &gt);
+    assert!(jet_errors.rmse_unoriented < errors.rmse_unoriented, "jets {} vs {} degrees", jet_errors.rmse_unoriented, errors.rmse_unoriented);
 }
 
 #[test]

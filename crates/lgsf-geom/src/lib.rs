@@ -1,5 +1,5 @@
 //! Geometry for lgsf: bounding-box normalization, the kd-tree over point clouds, query-point
-//! sampling for fitting, the noise estimate that picks a fitting profile, local plane fits,
+//! sampling for fitting, the noise estimate that picks a fitting profile, local plane fits and adaptive-scale jets,
 //! visibility votes on normal signs, zero-level-set
 //! extraction (sparse marching tetrahedra), mesh topology and point-to-mesh distances, and the
 //! evaluation metrics (normal angle RMSE/PGP, Chamfer, point-to-mesh, F-score). It knows
@@ -10,6 +10,7 @@
 //! threads by installing its own pool. Random sampling runs sequentially from the caller's RNG,
 //! so results are deterministic for a given seed whatever the thread count.
 
+pub mod jet_fit;
 pub mod knn;
 pub mod local_fit;
 pub mod marching;
@@ -20,6 +21,7 @@ pub mod normalize;
 pub mod sampling;
 pub mod visibility;
 
+pub use jet_fit::{adaptive_jets, LocalJet};
 pub use knn::PointIndex;
 pub use local_fit::{local_planes, LocalPlane};
 pub use marching::{extract_isosurface, GridSpec};

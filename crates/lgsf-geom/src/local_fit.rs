@@ -47,7 +47,7 @@ fn plane_of(m: [[f64; 3]; 3]) -> LocalPlane {
 /// The unit eigenvector of the symmetric `m` for its smallest eigenvalue `min`: the longest
 /// cross product of two rows of `m - min I` (their common orthogonal direction); `None` when
 /// `m - min I` has rank below 2 there (a repeated smallest eigenvalue).
-fn smallest_eigenvector(m: [[f64; 3]; 3], min: f64) -> Option<[f64; 3]> {
+pub(crate) fn smallest_eigenvector(m: [[f64; 3]; 3], min: f64) -> Option<[f64; 3]> {
     let r: [[f64; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| m[i][j] - if i == j { min } else { 0.0 }));
     let cross = |a: [f64; 3], b: [f64; 3]| [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
     let norm2 = |a: [f64; 3]| a[0] * a[0] + a[1] * a[1] + a[2] * a[2];

@@ -91,7 +91,10 @@ fn corpus_files(args: &MetaTrainArgs) -> anyhow::Result<Vec<(String, PathBuf)>> 
 /// Runs `lgsf meta-train`.
 pub fn run(args: MetaTrainArgs) -> anyhow::Result<()> {
     // one inner fit per thread; the thread count is not part of the run
-    let config = lgsf_fit::FitConfig { threads: 1, ..args.config.resolve()? };
+    // a preset's learned initialization gives way to the sphere; an explicit `--init meta` is refused
+    let mut flags = args.config.clone();
+    flags.set_default("init", serde_json::json!("sphere"));
+    let config = lgsf_fit::FitConfig { threads: 1, ..flags.resolve()? };
     anyhow::ensure!(config.init == Init::Sphere, "meta-train starts from the sphere: --init meta does not apply");
     anyhow::ensure!(
         config.time_budget_s.is_none() && !config.stop_on_convergence,
