@@ -17,6 +17,7 @@ use rayon::prelude::*;
 use crate::knn::PointIndex;
 use crate::local_fit::{covariance, smallest_eigenvector, symmetric_eigenvalues};
 use crate::mesh::{cross, dot, norm, sub};
+use crate::visibility::dot as facing_dot;
 
 /// Neighbourhood sizes (the point included) a point's jet is fitted at, ascending.
 pub const JET_SCALES: [usize; 6] = [10, 15, 20, 30, 45, 64];
@@ -81,8 +82,7 @@ pub fn adaptive_jets(points: &[[f32; 3]], sides: Option<&[[f32; 3]]>, index: &Po
     // the `k` nearest points of point `i` (itself first) that face its way
     let facing = |i: usize, k: usize| -> Vec<u32> {
         let Some(sides) = sides else { return index.nearest(points[i], k).into_iter().map(|(j, _)| j).collect() };
-        let same = |j: u32| { let (a, b) = (sides[i], sides[j as usize]); a[0] * b[0] + a[1] * b[1] + a[2] * b[2] >= 0.0 };
-        index.nearest(points[i], SIDE_SEARCH * k).into_iter().map(|(j, _)| j).filter(|&j| same(j)).take(k).collect()
+        index.nearest(points[i], SIDE_SEARCH * k).into_iter().map(|(j, _)| j).filter(|&j| facing_dot(sides[i], sides[j as usize]) >= 0.0).take(k).collect()
     };
     let coordinates = |ids: &[u32]| -> Vec<[f64; 3]> { ids.iter().map(|&j| points[j as usize].map(f64::from)).collect() };
     let smallest = JET_SCALES[0];

@@ -10,6 +10,7 @@
 use rayon::prelude::*;
 
 use crate::knn::PointIndex;
+use crate::mesh::{cross, norm2};
 
 /// The plane fitted to one point's neighbourhood.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -49,8 +50,6 @@ fn plane_of(m: [[f64; 3]; 3]) -> LocalPlane {
 /// `m - min I` has rank below 2 there (a repeated smallest eigenvalue).
 pub(crate) fn smallest_eigenvector(m: [[f64; 3]; 3], min: f64) -> Option<[f64; 3]> {
     let r: [[f64; 3]; 3] = std::array::from_fn(|i| std::array::from_fn(|j| m[i][j] - if i == j { min } else { 0.0 }));
-    let cross = |a: [f64; 3], b: [f64; 3]| [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]];
-    let norm2 = |a: [f64; 3]| a[0] * a[0] + a[1] * a[1] + a[2] * a[2];
     let best = [cross(r[0], r[1]), cross(r[0], r[2]), cross(r[1], r[2])].into_iter().max_by(|a, b| norm2(*a).total_cmp(&norm2(*b)))?;
     let scale = m.iter().flatten().map(|v| v.abs()).fold(0.0, f64::max);
     let len = norm2(best).sqrt();

@@ -293,7 +293,8 @@ fn tangent_basis(d: [f32; 3]) -> ([f32; 3], [f32; 3]) {
     (u, cross(d, u))
 }
 
-fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
+/// The dot product of two f32 vectors.
+pub(crate) fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
