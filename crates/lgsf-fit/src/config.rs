@@ -11,7 +11,7 @@ const MAX_DENOISE_ROUNDS: usize = 10;
 const MAX_TIME_BUDGET_S: f64 = 30.0 * 86_400.0;
 
 /// The fields the noisy profile replaces, with their `noisy_*` counterparts.
-const NOISY_COUNTERPARTS: [(&str, &str); 10] = [
+const NOISY_COUNTERPARTS: [(&str, &str); 11] = [
     ("max_iter", "noisy_max_iter"),
     ("knn_k", "noisy_knn_k"),
     ("kappa", "noisy_kappa"),
@@ -20,6 +20,7 @@ const NOISY_COUNTERPARTS: [(&str, &str); 10] = [
     ("orient_by_visibility", "noisy_orient_by_visibility"),
     ("orientation_evidence", "noisy_orientation_evidence"),
     ("orientation_threshold", "noisy_orientation_threshold"),
+    ("orient_globally", "noisy_orient_globally"),
     ("local_fit", "noisy_local_fit"),
     ("jet_directions", "noisy_jet_directions"),
 ];
@@ -47,6 +48,11 @@ pub enum SignEvidence {
     /// Discs in depth buffers with a tolerance of half a spacing, pooled over each sheet of
     /// agreeing normals: for clean and low-noise clouds, whose walls are resolved.
     Sheets,
+    /// Points in depth buffers as `Neighbours`, pooled over the 32 nearest points on the
+    /// point's own side of the field's zero set: where the field put one zero crossing
+    /// through both sides of a thin part, each side's views decide for that side alone; a
+    /// point the views leave undecided follows the decided points near it on its side.
+    Sides,
 }
 
 /// Where the training of a fit starts (when it does not start from an earlier fit's field).
@@ -211,6 +217,8 @@ pub struct FitConfig {
     pub noisy_orientation_threshold: f64,
     /// `local_fit` for a noisy cloud.
     pub noisy_local_fit: bool,
+    /// `orient_globally` for a noisy cloud.
+    pub noisy_orient_globally: bool,
     /// Refits on the denoised cloud after the first projection (at most 10).
     pub denoise_rounds: usize,
     /// Flip the normals whose sign the cloud's visibility contradicts: each point is looked
@@ -220,7 +228,7 @@ pub struct FitConfig {
     /// `-orientation_threshold`). Either way every point gets a `confidence` in its sign from
     /// the same evidence (BENCHMARKS.md, "Orientation on thin parts").
     pub orient_by_visibility: bool,
-    /// How the visibility check takes and pools its votes: `neighbours` or `sheets`.
+    /// How the visibility check takes and pools its votes: `neighbours`, `sheets` or `sides`.
     pub orientation_evidence: SignEvidence,
     /// Take the direction of a local plane fit instead of the field's where the local surface
     /// is resolved: the `local_fit_neighbours` nearest points lie on a plane (surface
@@ -247,6 +255,8 @@ pub struct FitConfig {
     pub local_fit_min_disagreement_deg: f64,
     /// Flip all normals when the visibility evidence of the whole cloud says they point
     /// inward (a field that came out inside-out); independent of `orient_by_visibility`.
+    /// Off for noisy clouds in every preset (`noisy_orient_globally`): there the points no
+    /// view decides keep the field's sign.
     pub orient_globally: bool,
     /// View directions of the visibility check (8 to 1024).
     pub orientation_views: usize,
@@ -323,6 +333,7 @@ impl FitConfig {
             noisy_orientation_evidence: SignEvidence::Neighbours,
             noisy_orientation_threshold: 0.3,
             noisy_local_fit: false,
+            noisy_orient_globally: false,
             denoise_rounds: 0,
             orient_by_visibility: false,
             orientation_evidence: SignEvidence::Neighbours,
@@ -348,8 +359,11 @@ impl FitConfig {
     /// The configuration of a named preset.
     pub fn preset(preset: Preset) -> Self {
         let paper = Self::paper();
-        // Every preset but the paper's turns a cloud that came out inside-out as a whole
-        // outward (BENCHMARKS.md, "Orientation on thin parts").
+        // Every preset but the paper's turns a clean or low-noise cloud that came out
+        // inside-out as a whole outward (BENCHMARKS.md, "Orientation on thin parts"); a
+        // noisy one keeps its field's sign where no view decides, as the views of a noisy
+        // thin part can outvote a field that is right on its hidden half (BENCHMARKS.md,
+        // "Noisy thin parts: votes pooled on each side of the zero set").
         let ours = Self { init_radius: 0.9, orient_globally: true, ..paper.clone() };
         // Eight layers of width 128 (the paper's depth and skip, half its width): at equal CPU
         // time they beat 4x256 on clean and variable-density clouds (BENCHMARKS.md, "Depth
@@ -375,12 +389,13 @@ impl FitConfig {
             // A field can lose the inside of thin parts and point whole regions inward; the
             // signs are checked against the cloud's visibility (BENCHMARKS.md, "Orientation
             // on thin parts"): sheet by sheet with discs for clean and low-noise clouds, with
-            // points pooled over neighbours for noisy ones, whose two sides are mixed.
+            // points pooled over neighbours on the same side of the zero set for noisy ones,
+            // whose two sides are mixed.
             orient_by_visibility: true,
             orientation_evidence: SignEvidence::Sheets,
             orientation_threshold: 0.5,
             noisy_orient_by_visibility: true,
-            noisy_orientation_evidence: SignEvidence::Neighbours,
+            noisy_orientation_evidence: SignEvidence::Sides,
             noisy_orientation_threshold: 0.3,
             // Where a clean cloud's surface is resolved by its nearest points and the field
             // disagrees with their plane, the plane is right (BENCHMARKS.md, "Clean and
@@ -439,8 +454,9 @@ impl FitConfig {
     /// override, rejects unknown keys and invalid values. `max_iter` given without `warm_up`
     /// scales the preset's warm-up by the same factor. A field the noisy profile replaces
     /// (`max_iter`, `knn_k`, `kappa`, `theta_deg`, `denoise_rounds`, `orient_by_visibility`,
-    /// `orientation_evidence`, `orientation_threshold`), given without its `noisy_*`
-    /// counterpart, sets both: an explicit value is meant for every cloud.
+    /// `orientation_evidence`, `orientation_threshold`, `orient_globally`, `local_fit`,
+    /// `jet_directions`), given without its `noisy_*` counterpart, sets both: an explicit
+    /// value is meant for every cloud.
     pub fn from_params(params: &serde_json::Value) -> Result<Self, ConfigError> {
         let obj = match params {
             serde_json::Value::Null => return Ok(Self::default()),
@@ -591,6 +607,7 @@ impl FitConfig {
             orientation_evidence: self.noisy_orientation_evidence,
             orientation_threshold: self.noisy_orientation_threshold,
             local_fit: self.noisy_local_fit,
+            orient_globally: self.noisy_orient_globally,
             jet_directions: self.noisy_jet_directions,
             ..self.clone()
         }
@@ -784,7 +801,8 @@ mod tests {
             assert_eq!((c.orientation_evidence, c.orientation_threshold), (SignEvidence::Sheets, 0.5));
             let noisy = c.adapted_to_noise(1.0);
             assert!(noisy.orient_by_visibility && !noisy.local_fit);
-            assert_eq!((noisy.orientation_evidence, noisy.orientation_threshold), (SignEvidence::Neighbours, 0.3));
+            assert_eq!((noisy.orientation_evidence, noisy.orientation_threshold), (SignEvidence::Sides, 0.3));
+            assert!(c.orient_globally && !noisy.orient_globally, "a noisy cloud keeps its field's sign where no view decides");
         }
         let paper = FitConfig::paper();
         assert!(!paper.local_fit && !paper.adapted_to_noise(1.0).local_fit, "the paper's method is unchanged");
@@ -792,6 +810,8 @@ mod tests {
         let noisy = c.adapted_to_noise(1.0);
         assert_eq!((noisy.orientation_evidence, noisy.local_fit), (SignEvidence::Neighbours, true), "explicit values reach noisy clouds");
         assert!(FitConfig::from_params(&serde_json::json!({"orientation_evidence": "faces"})).is_err());
+        let sides = FitConfig::from_params(&serde_json::json!({"orientation_evidence": "sides", "orient_globally": true})).unwrap();
+        assert_eq!((sides.orientation_evidence, sides.adapted_to_noise(1.0).orient_globally), (SignEvidence::Sides, true), "explicit values reach noisy clouds");
         for bad in [
             serde_json::json!({"local_fit_neighbours": 3}),
             serde_json::json!({"local_fit_max_variation": 0.5}),

@@ -19,6 +19,17 @@
 //! side hidden, and the votes are pooled over whole sheets, the chains of neighbours whose
 //! normals agree and lie in each other's tangent planes, so that the part of an inner wall
 //! seen through an opening decides for the rest of it.
+//!
+//! Pooling over neighbours mixes the two sides of a thin part whose field put one zero
+//! crossing through both: the inner wall of a noisy shell, seen only through the opening, is
+//! outvoted by the outer wall's points among its neighbours, whose normals the field gives
+//! the same direction. Its points lie on the other side of the zero set, though (the field
+//! is positive there), so with [`SignEvidence::Sides`] the votes are pooled only over
+//! neighbours on the point's own side, and each side's views decide for that side. A point
+//! whose evidence decides nothing then follows the decided points near it on its side: a
+//! region the field signed wrong is turned beyond what the views reach, and where the field
+//! is right and unseen it stays (a whole-cloud sign, kept for clean clouds, cannot tell the
+//! two apart on a noisy one).
 
 use lgsf_geom::{splat_visibility_votes, visibility_votes, LocalPlane, PointIndex, SplatParams, VisibilityParams, VisibilityVotes};
 use rayon::prelude::*;
@@ -27,6 +38,11 @@ use crate::config::SignEvidence;
 
 /// Neighbours (the point included) whose votes are pooled for each point.
 const POOLED_NEIGHBOURS: usize = 16;
+
+/// Nearest points (the point included) among which those on the point's side of the zero set
+/// are pooled with [`SignEvidence::Sides`]: about as many as [`POOLED_NEIGHBOURS`] on a
+/// single surface, whose noise puts half of them on each side.
+const SIDE_POOLED_NEIGHBOURS: usize = 32;
 
 /// The neighbour whose distance measures the point spacing for the depth buffers.
 const SPACING_NEIGHBOUR: usize = 4;
@@ -52,6 +68,16 @@ const SHEET_MAX_OFFSET: f32 = 0.5;
 /// signed region's normals do where they turn against the right ones, the point is a
 /// border, not a bridge.
 const SHEET_MIN_PLANE_AGREEMENT: f32 = 0.9;
+
+/// Nearest points among which a point the views leave undecided looks for decided ones to
+/// follow (sides evidence).
+const FOLLOW_NEIGHBOURS: usize = 64;
+
+/// Least number of decided points on its side an undecided point follows.
+const FOLLOW_MIN_DECIDED: usize = 4;
+
+/// Share of its decided neighbours above which an undecided point is flipped with them.
+const FOLLOW_SHARE: f64 = 0.7;
 
 /// Disc radius in units of each point's distance to its `SPACING_NEIGHBOUR`-th neighbour,
 /// enough to close the holes between neighbours.
@@ -96,15 +122,25 @@ pub(crate) struct OrientationCheck {
     pub flipped: usize,
 }
 
+/// What the check knows of the points besides their positions and normals.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct PointContext<'a> {
+    /// The points' local plane fits: sheets do not join through points whose normals cross
+    /// their own neighbourhood (sheets evidence).
+    pub planes: Option<&'a [LocalPlane]>,
+    /// The field's value at each point, whose sign tells the two sides of the zero set apart
+    /// (sides evidence; without it the sides evidence pools over all neighbours).
+    pub field: Option<&'a [f32]>,
+}
+
 /// Checks (and with `params.global_sign` or `params.flip_threshold`, corrects) the signs of
 /// the outward unit `normals` of `points` (normalized coordinates; `index` indexes exactly
-/// these points). `planes`, the points' local plane fits, keep sheets from joining through
-/// points whose normals cross their own neighbourhood (sheets evidence only).
-pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], index: &PointIndex, params: OrientationParams, planes: Option<&[LocalPlane]>) -> OrientationCheck {
+/// these points), with what `context` gives.
+pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], index: &PointIndex, params: OrientationParams, context: PointContext<'_>) -> OrientationCheck {
     let n = points.len();
     let stride = (n / SPACING_SAMPLES).max(1);
     let (mut votes, spacing) = match params.evidence {
-        SignEvidence::Neighbours => {
+        SignEvidence::Neighbours | SignEvidence::Sides => {
             let sample: Vec<[f32; 3]> = points.iter().step_by(stride).copied().collect();
             let spacing = median(&mut index.kth_neighbor_distances(&sample, SPACING_NEIGHBOUR));
             (visibility_votes(points, normals, spacing, &VisibilityParams { views: params.views, ..VisibilityParams::default() }), spacing)
@@ -127,15 +163,20 @@ pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], i
     }
     // pooled evidence ratio and weight per point, in the frame of the point's current normal
     let pooled = match params.evidence {
-        SignEvidence::Neighbours => pooled_over_neighbours(points, normals, index, &votes),
-        SignEvidence::Sheets => pooled_over_sheets(&sheets(points, normals, index, spacing, planes), &votes),
+        SignEvidence::Neighbours => pooled_over_neighbours(points, normals, index, &votes, POOLED_NEIGHBOURS, None),
+        SignEvidence::Sides => pooled_over_neighbours(points, normals, index, &votes, SIDE_POOLED_NEIGHBOURS, context.field),
+        SignEvidence::Sheets => pooled_over_sheets(&sheets(points, normals, index, spacing, context.planes), &votes),
     };
+    let mut flips: Vec<bool> = pooled.iter().map(|&(ratio, weight)| params.flip_threshold.is_some_and(|t| f64::from(ratio) < -t && weight >= MIN_FLIP_WEIGHT)).collect();
+    if let (SignEvidence::Sides, Some(threshold)) = (params.evidence, params.flip_threshold) {
+        flips = with_undecided_following(points, index, &pooled, &flips, threshold, context.field);
+    }
     let mut point_flips = 0;
     let confidence = pooled
         .iter()
         .zip(normals.iter_mut())
-        .map(|(&(ratio, weight), normal)| {
-            let flip = params.flip_threshold.is_some_and(|t| f64::from(ratio) < -t && weight >= MIN_FLIP_WEIGHT);
+        .zip(&flips)
+        .map(|((&(ratio, weight), normal), &flip)| {
             let agreement = if flip {
                 *normal = normal.map(|c| -c);
                 point_flips += 1;
@@ -150,15 +191,57 @@ pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], i
     OrientationCheck { confidence, inverted, flipped }
 }
 
-/// Each point's votes pooled over its `POOLED_NEIGHBOURS` nearest points (each neighbour's vote
-/// turned into the point's frame by the sign of their normals' dot product): (ratio, weight).
-fn pooled_over_neighbours(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, votes: &VisibilityVotes) -> Vec<(f32, f32)> {
+/// `flips` with every point the views leave undecided (pooled weight below
+/// `MIN_FLIP_WEIGHT`, or a pooled ratio within `threshold` of 0) following the decided points
+/// among its `FOLLOW_NEIGHBOURS` nearest on its side of the zero set (with `field`): flipped
+/// when at least `FOLLOW_MIN_DECIDED` of them are decided and more than `FOLLOW_SHARE` of
+/// those were flipped. A region whose sign the field got wrong is then turned as far as it
+/// reaches past the points the views see, and a field right where no view looks is kept
+/// (what a whole-cloud sign cannot tell apart). Every point follows the first decisions, so
+/// the result does not depend on the order of the points.
+fn with_undecided_following(points: &[[f32; 3]], index: &PointIndex, pooled: &[(f32, f32)], flips: &[bool], threshold: f64, field: Option<&[f32]>) -> Vec<bool> {
+    let decided = |i: usize| {
+        let (ratio, weight) = pooled[i];
+        weight >= MIN_FLIP_WEIGHT && f64::from(ratio.abs()) >= threshold
+    };
+    let side = |i: usize| field.map(|f| f[i] >= 0.0);
+    (0..points.len())
+        .into_par_iter()
+        .map(|i| {
+            if decided(i) {
+                return flips[i];
+            }
+            let (mut flipped, mut kept) = (0usize, 0usize);
+            for (j, _) in index.nearest(points[i], FOLLOW_NEIGHBOURS) {
+                let j = j as usize;
+                if j != i && side(j) == side(i) && decided(j) {
+                    if flips[j] {
+                        flipped += 1;
+                    } else {
+                        kept += 1;
+                    }
+                }
+            }
+            let count = flipped + kept;
+            count >= FOLLOW_MIN_DECIDED && flipped as f64 > FOLLOW_SHARE * count as f64
+        })
+        .collect()
+}
+
+/// Each point's votes pooled over its `k` nearest points (each neighbour's vote turned into the
+/// point's frame by the sign of their normals' dot product), with `field` only over those on
+/// the point's side of its zero set (the same sign of f): (ratio, weight).
+fn pooled_over_neighbours(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, votes: &VisibilityVotes, k: usize, field: Option<&[f32]>) -> Vec<(f32, f32)> {
+    let side = |i: usize| field.map(|f| f[i] >= 0.0);
     (0..points.len())
         .into_par_iter()
         .map(|i| {
             let (mut vote, mut weight) = (0.0f32, 0.0f32);
-            for (j, _) in index.nearest(points[i], POOLED_NEIGHBOURS) {
+            for (j, _) in index.nearest(points[i], k) {
                 let j = j as usize;
+                if side(j) != side(i) {
+                    continue;
+                }
                 let same_side = dot(normals[i], normals[j]) >= 0.0;
                 vote += if same_side { votes.vote[j] } else { -votes.vote[j] };
                 weight += votes.weight[j];
@@ -280,7 +363,7 @@ mod tests {
         let (points, mut normals) = sphere(3000);
         let before = normals.clone();
         let index = PointIndex::new(&points);
-        let check = check_orientation(&points, &mut normals, &index, FLIP, None);
+        let check = check_orientation(&points, &mut normals, &index, FLIP, PointContext::default());
         assert_eq!(check.flipped, 0);
         assert_eq!(normals, before);
         assert!(check.confidence.iter().all(|&c| c > 0.85), "min {:?}", check.confidence.iter().cloned().fold(1.0, f32::min));
@@ -292,13 +375,13 @@ mod tests {
         let (points, truth) = sphere(3000);
         let mut normals: Vec<[f32; 3]> = points.iter().zip(&truth).map(|(p, n)| if p[2] > 0.2 { n.map(|c| -c) } else { *n }).collect();
         let index = PointIndex::new(&points);
-        let rated = check_orientation(&points, &mut normals.clone(), &index, RATE, None);
+        let rated = check_orientation(&points, &mut normals.clone(), &index, RATE, PointContext::default());
         for (i, p) in points.iter().enumerate() {
             if p[2] > 0.25 {
                 assert!(rated.confidence[i] < 0.15, "an inward normal is distrusted: {}", rated.confidence[i]);
             }
         }
-        let check = check_orientation(&points, &mut normals, &index, FLIP, None);
+        let check = check_orientation(&points, &mut normals, &index, FLIP, PointContext::default());
         assert_eq!(normals, truth, "every normal of the cap flipped back, and no other");
         assert_eq!(check.flipped, points.iter().filter(|p| p[2] > 0.2).count());
     }
@@ -309,7 +392,7 @@ mod tests {
         let mut normals: Vec<[f32; 3]> = truth.iter().map(|n| n.map(|c| -c)).collect();
         let inward = normals.clone();
         let index = PointIndex::new(&points);
-        let check = check_orientation(&points, &mut normals, &index, RATE, None);
+        let check = check_orientation(&points, &mut normals, &index, RATE, PointContext::default());
         assert_eq!((check.flipped, check.inverted, &normals), (0, false, &inward));
         assert!(check.confidence.iter().all(|&c| c < 0.15));
     }
@@ -323,12 +406,12 @@ mod tests {
         let index = PointIndex::new(&points);
         let mut normals = inside_out.clone();
         let global_only = OrientationParams { global_sign: true, ..RATE };
-        let check = check_orientation(&points, &mut normals, &index, global_only, None);
+        let check = check_orientation(&points, &mut normals, &index, global_only, PointContext::default());
         assert!(check.inverted);
         assert_eq!(check.flipped, points.len());
         assert!(normals.iter().zip(&inside_out).all(|(a, b)| *a == b.map(|c| -c)));
         let mut normals = inside_out;
-        let check = check_orientation(&points, &mut normals, &index, FLIP, None);
+        let check = check_orientation(&points, &mut normals, &index, FLIP, PointContext::default());
         assert_eq!(normals, truth);
         assert_eq!(check.flipped, points.iter().filter(|p| p[2] <= 0.3).count());
     }
@@ -375,7 +458,7 @@ mod tests {
         let index = PointIndex::new(&points);
         let sheets_check = OrientationParams { evidence: SignEvidence::Sheets, flip_threshold: Some(0.5), ..FLIP };
         let mut normals = wrong.clone();
-        let check = check_orientation(&points, &mut normals, &index, sheets_check, None);
+        let check = check_orientation(&points, &mut normals, &index, sheets_check, PointContext::default());
         assert!(!check.inverted);
         let right = |normals: &[[f32; 3]], id: u8| {
             let of_part: Vec<usize> = (0..points.len()).filter(|&i| part[i] == id).collect();
@@ -385,7 +468,7 @@ mod tests {
         assert!(right(&normals, 1) > 0.99, "inner wall: {} right", right(&normals, 1));
         // the same check on the right normals flips nothing
         let mut normals = truth.clone();
-        assert_eq!(check_orientation(&points, &mut normals, &index, sheets_check, None).flipped, 0);
+        assert_eq!(check_orientation(&points, &mut normals, &index, sheets_check, PointContext::default()).flipped, 0);
         assert_eq!(normals, truth);
     }
 
@@ -405,5 +488,82 @@ mod tests {
             let share = members.len() as f64 / part.iter().filter(|&&p| p == id).count() as f64;
             assert!(share > 0.9, "part {id}: its main sheet holds {share} of it");
         }
+    }
+
+    /// A noisy bowl whose walls are `gap` apart (radii 0.4 and 0.4 - gap, lower halves, about
+    /// 0.015 between points on each), each point moved radially by N(0, `noise`): the points,
+    /// their true outward normals, whether each is on the inner wall, and the values of a field
+    /// that closed the shell into a solid with one zero crossing between the walls (positive
+    /// inside radius 0.4 - gap / 2), whose outward normals point away from the cavity on
+    /// both walls.
+    fn merged_bowl(gap: f32, noise: f32) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<bool>, Vec<f32>, Vec<[f32; 3]>) {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let jitter = Normal::new(0.0f32, noise).unwrap();
+        let middle = 0.4 - gap / 2.0;
+        let (mut points, mut truth, mut inner, mut f, mut field_normals) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        for (r, count, sign) in [(0.4f32, 9000, 1.0f32), (0.4 - gap, (9000.0 * ((0.4 - gap) / 0.4).powi(2)) as usize, -1.0)] {
+            for d in sphere_directions(count).into_iter().filter(|d| d[2] < 0.0) {
+                let radius = r + jitter.sample(&mut rng);
+                points.push(d.map(|c| radius * c));
+                truth.push(d.map(|c| sign * c));
+                inner.push(sign < 0.0);
+                f.push(middle - radius);
+                field_normals.push(d);
+            }
+        }
+        (points, truth, inner, f, field_normals)
+    }
+
+    #[test]
+    fn sides_tell_a_merged_shell_s_inner_wall_from_its_outer_one() {
+        // walls two spacings apart under noise of a third of a spacing: pooled over all
+        // neighbours, the inner wall's hidden half is outvoted by the outer wall's points;
+        // pooled on its own side of the zero set, its views through the opening decide
+        let (points, truth, inner, f, field_normals) = merged_bowl(0.03, 0.005);
+        let index = PointIndex::new(&points);
+        let share_right = |normals: &[[f32; 3]], of_inner: bool| {
+            let of_part: Vec<usize> = (0..points.len()).filter(|&i| inner[i] == of_inner).collect();
+            of_part.iter().filter(|&&i| dot(normals[i], truth[i]) > 0.0).count() as f64 / of_part.len() as f64
+        };
+        let run = |evidence, field| {
+            let mut normals = field_normals.clone();
+            let params = OrientationParams { evidence, global_sign: false, ..FLIP };
+            check_orientation(&points, &mut normals, &index, params, PointContext { planes: None, field });
+            (share_right(&normals, false), share_right(&normals, true))
+        };
+        let (neighbours_outer, neighbours_inner) = run(SignEvidence::Neighbours, None);
+        let (sides_outer, sides_inner) = run(SignEvidence::Sides, Some(&f));
+        assert!(sides_outer > 0.99 && neighbours_outer > 0.99, "the outer wall stays right: {sides_outer}, {neighbours_outer}");
+        assert!(sides_inner > 0.95, "sides: {sides_inner} of the inner wall right");
+        assert!(sides_inner > neighbours_inner + 0.3, "sides {sides_inner} against neighbours {neighbours_inner}");
+        // without the field's values the sides evidence is the neighbours' over 32 points
+        let (_, unsided_inner) = run(SignEvidence::Sides, None);
+        assert!(unsided_inner < sides_inner - 0.3, "no sides: {unsided_inner}");
+    }
+
+    #[test]
+    fn undecided_points_follow_their_decided_neighbours_on_their_side() {
+        // a 30 x 10 grid 0.01 apart: flipped by the views for x < 0.1, kept for x >= 0.2, no
+        // evidence between
+        let points: Vec<[f32; 3]> = (0..300).map(|k| [(k % 30) as f32 * 0.01, (k / 30) as f32 * 0.01, 0.0]).collect();
+        let index = PointIndex::new(&points);
+        let pooled: Vec<(f32, f32)> = points.iter().map(|p| if p[0] < 0.095 { (-0.8, 5.0) } else if p[0] > 0.195 { (0.8, 5.0) } else { (0.0, 0.0) }).collect();
+        let flips: Vec<bool> = points.iter().map(|p| p[0] < 0.095).collect();
+        let column = |flips: &[bool], c: usize| (0..10).filter(|&r| flips[r * 30 + c]).count();
+        let followed = with_undecided_following(&points, &index, &pooled, &flips, 0.3, None);
+        assert_eq!(followed[..], followed.iter().enumerate().map(|(i, &f)| if pooled[i].1 > 0.0 { flips[i] } else { f }).collect::<Vec<_>>()[..], "decided points keep their decision");
+        assert_eq!(column(&followed, 10), 10, "the undecided column next to the flipped region flips with it");
+        assert_eq!(column(&followed, 19), 0, "the one next to the kept region stays");
+        assert!((11..19).all(|c| column(&followed, c) >= column(&followed, c + 1)), "the flips fade towards the kept region");
+        // on the other side of the zero set the decided points are no one to follow
+        let field: Vec<f32> = pooled.iter().map(|&(_, w)| if w > 0.0 { 1.0 } else { -1.0 }).collect();
+        assert_eq!(with_undecided_following(&points, &index, &pooled, &flips, 0.3, Some(&field)), flips);
+        // weak evidence is no decision: contradicted within the threshold, the left region
+        // follows its decided neighbours (the kept ones, or none) instead of its own flips
+        let weak: Vec<(f32, f32)> = pooled.iter().map(|&(r, w)| if r < 0.0 { (-0.2, w) } else { (r, w) }).collect();
+        let followed = with_undecided_following(&points, &index, &weak, &flips, 0.3, None);
+        assert!(followed.iter().all(|&f| !f), "nothing is flipped without a decided point to follow");
     }
 }

@@ -5,7 +5,7 @@ use crate::convergence::{ConvergenceParams, ConvergenceWatch, StopReason, Traini
 use crate::inference::{aggregate_normals, project_points, sample_field, Aggregation, FieldSample, EVAL_CHUNK};
 use crate::local_directions::{take_jets, take_resolved_planes, LocalFitParams};
 use crate::network::{Mlp, Workspace};
-use crate::orientation::{check_orientation, OrientationCheck, OrientationParams};
+use crate::orientation::{check_orientation, OrientationCheck, OrientationParams, PointContext};
 use crate::train::{Schedule, Trainer, TrainingSet};
 use crate::{CancelToken, FitConfig, Init, FitError, FitOutput, FitSummary, LossTerms, Progress, ProgressFn, SignEvidence, Stage, StoredField, Task, TrainingRound};
 use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, adaptive_jets, local_planes, noise_ratio, GridSpec, Normalization, PointIndex, QuerySampling, NOISE_NEIGHBOURS, NOISE_SAMPLES};
@@ -95,7 +95,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
     let (own, inward, oriented) = stages.run(Stage::Inference, |st| {
         st.report(Stage::Inference, 0, 1, None);
         let (own, inward) = infer(&field, &unit, config);
-        let oriented = oriented_outward(&unit, &inward, config);
+        let oriented = oriented_outward(&unit, &inward, &own.f, config);
         st.report(Stage::Inference, 1, 1, None);
         Ok((own, inward, oriented))
     })?;
@@ -113,7 +113,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
             training.push(refit.round.clone());
             let (sample, n_in) = stages.run(Stage::Inference, |_| Ok(infer(&refit, &points, config)))?;
             points = project_points(&points, &sample.f, &n_in);
-            current_normals = stages.run(Stage::Inference, |_| Ok(oriented_outward(&points, &n_in, config).normals))?;
+            current_normals = stages.run(Stage::Inference, |_| Ok(oriented_outward(&points, &n_in, &sample.f, config).normals))?;
             stages.report(Stage::Denoising, round + 1, rounds, None);
         }
         let mut out = cloud.clone();
@@ -359,13 +359,14 @@ struct Oriented {
     jet_points: usize,
 }
 
-/// Outward normals from the field's inward ones at `points` (normalized): directions from
+/// Outward normals from the field's inward ones at `points` (normalized), where the field
+/// takes the values `f`: directions from
 /// local plane fits where they resolve the surface (`config.local_fit`), signs checked against
 /// the cloud's visibility (all flipped when it contradicts the cloud as a whole and
 /// `config.orient_globally`; flipped where it contradicts them when
 /// `config.orient_by_visibility`) and rated, then the directions of adaptive jets on the
 /// checked sides (`config.jet_directions`).
-fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], config: &FitConfig) -> Oriented {
+fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], f: &[f32], config: &FitConfig) -> Oriented {
     let mut normals: Vec<[f32; 3]> = inward.iter().map(|n| n.map(|v| -v)).collect();
     let index = PointIndex::new(points);
     let needs_planes = config.local_fit || config.orientation_evidence == SignEvidence::Sheets;
@@ -383,7 +384,7 @@ fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], config: &FitConfig
         global_sign: config.orient_globally,
         flip_threshold: config.orient_by_visibility.then_some(config.orientation_threshold),
     };
-    let check = check_orientation(points, &mut normals, &index, params, planes.as_deref());
+    let check = check_orientation(points, &mut normals, &index, params, PointContext { planes: planes.as_deref(), field: Some(f) });
     let jet_points = if config.jet_directions {
         // each point's jet among the points on its side: the two sides of a thin wall apart
         let jets = adaptive_jets(points, Some(&normals), &index, config.jet_noise_factor);
