@@ -50,8 +50,9 @@ pub enum SignEvidence {
     Sheets,
     /// Points in depth buffers as `Neighbours`, pooled over the 32 nearest points on the
     /// point's own side of the field's zero set: where the field put one zero crossing
-    /// through both sides of a thin part, each side's views decide for that side alone; a
-    /// point the views leave undecided follows the decided points near it on its side.
+    /// through both sides of a thin part, each side's views decide for that side alone
+    /// (where the views of the point's 16 nearest do not clearly confirm its sign); a point
+    /// the views leave undecided follows the decided points near it on its side.
     Sides,
 }
 

@@ -25,7 +25,8 @@
 //! outvoted by the outer wall's points among its neighbours, whose normals the field gives
 //! the same direction. Its points lie on the other side of the zero set, though (the field
 //! is positive there), so with [`SignEvidence::Sides`] the votes are pooled only over
-//! neighbours on the point's own side, and each side's views decide for that side. A point
+//! neighbours on the point's own side, and each side's views decide for that side (unless
+//! the views of its whole neighbourhood clearly confirm the point's sign). A point
 //! whose evidence decides nothing then follows the decided points near it on its side: a
 //! region the field signed wrong is turned beyond what the views reach, and where the field
 //! is right and unseen it stays (a whole-cloud sign, kept for clean clouds, cannot tell the
@@ -68,6 +69,12 @@ const SHEET_MAX_OFFSET: f32 = 0.5;
 /// signed region's normals do where they turn against the right ones, the point is a
 /// border, not a bridge.
 const SHEET_MIN_PLANE_AGREEMENT: f32 = 0.9;
+
+/// Ratio of the votes pooled over all `POOLED_NEIGHBOURS` nearest points above which the
+/// sides evidence flips no point: where a point's whole neighbourhood's views confirm its
+/// sign, its side's weaker contrary evidence is the noise envelope of a single surface (the
+/// side the field is positive on, seen less), not the far side of a thin part.
+const CONFIRMED_RATIO: f32 = 0.5;
 
 /// Nearest points among which a point the views leave undecided looks for decided ones to
 /// follow (sides evidence).
@@ -169,6 +176,9 @@ pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], i
     };
     let mut flips: Vec<bool> = pooled.iter().map(|&(ratio, weight)| params.flip_threshold.is_some_and(|t| f64::from(ratio) < -t && weight >= MIN_FLIP_WEIGHT)).collect();
     if let (SignEvidence::Sides, Some(threshold)) = (params.evidence, params.flip_threshold) {
+        // a point whose whole neighbourhood's views clearly confirm its sign keeps it
+        let around = pooled_over_neighbours(points, normals, index, &votes, POOLED_NEIGHBOURS, None);
+        flips.iter_mut().zip(&around).filter(|(_, &(ratio, _))| ratio > CONFIRMED_RATIO).for_each(|(flip, _)| *flip = false);
         flips = with_undecided_following(points, index, &pooled, &flips, threshold, context.field);
     }
     let mut point_flips = 0;
