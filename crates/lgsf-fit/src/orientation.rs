@@ -169,15 +169,15 @@ pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], i
         votes.vote.iter_mut().for_each(|v| *v = -*v);
     }
     // pooled evidence ratio and weight per point, in the frame of the point's current normal
-    let pooled = match params.evidence {
-        SignEvidence::Neighbours => pooled_over_neighbours(points, normals, index, &votes, POOLED_NEIGHBOURS, None),
-        SignEvidence::Sides => pooled_over_neighbours(points, normals, index, &votes, SIDE_POOLED_NEIGHBOURS, context.field),
-        SignEvidence::Sheets => pooled_over_sheets(&sheets(points, normals, index, spacing, context.planes), &votes),
+    // with sides evidence, also the votes around each point on both sides
+    let (pooled, around): (Vec<(f32, f32)>, Vec<(f32, f32)>) = match params.evidence {
+        SignEvidence::Neighbours => (pooled_over_neighbours(points, normals, index, &votes, POOLED_NEIGHBOURS, None).into_iter().map(|[all, _]| all).collect(), Vec::new()),
+        SignEvidence::Sides => pooled_over_neighbours(points, normals, index, &votes, SIDE_POOLED_NEIGHBOURS, context.field).into_iter().map(|[on_side, around]| (on_side, around)).unzip(),
+        SignEvidence::Sheets => (pooled_over_sheets(&sheets(points, normals, index, spacing, context.planes), &votes), Vec::new()),
     };
     let mut flips: Vec<bool> = pooled.iter().map(|&(ratio, weight)| params.flip_threshold.is_some_and(|t| f64::from(ratio) < -t && weight >= MIN_FLIP_WEIGHT)).collect();
     if let (SignEvidence::Sides, Some(threshold)) = (params.evidence, params.flip_threshold) {
         // a point whose whole neighbourhood's views clearly confirm its sign keeps it
-        let around = pooled_over_neighbours(points, normals, index, &votes, POOLED_NEIGHBOURS, None);
         flips.iter_mut().zip(&around).filter(|(_, &(ratio, _))| ratio > CONFIRMED_RATIO).for_each(|(flip, _)| *flip = false);
         flips = with_undecided_following(points, index, &pooled, &flips, threshold, context.field);
     }
@@ -214,7 +214,6 @@ fn with_undecided_following(points: &[[f32; 3]], index: &PointIndex, pooled: &[(
         let (ratio, weight) = pooled[i];
         weight >= MIN_FLIP_WEIGHT && f64::from(ratio.abs()) >= threshold
     };
-    let side = |i: usize| field.map(|f| f[i] >= 0.0);
     (0..points.len())
         .into_par_iter()
         .map(|i| {
@@ -224,7 +223,7 @@ fn with_undecided_following(points: &[[f32; 3]], index: &PointIndex, pooled: &[(
             let (mut flipped, mut kept) = (0usize, 0usize);
             for (j, _) in index.nearest(points[i], FOLLOW_NEIGHBOURS) {
                 let j = j as usize;
-                if j != i && side(j) == side(i) && decided(j) {
+                if j != i && side_of(field, j) == side_of(field, i) && decided(j) {
                     if flips[j] {
                         flipped += 1;
                     } else {
@@ -240,25 +239,34 @@ fn with_undecided_following(points: &[[f32; 3]], index: &PointIndex, pooled: &[(
 
 /// Each point's votes pooled over its `k` nearest points (each neighbour's vote turned into the
 /// point's frame by the sign of their normals' dot product), with `field` only over those on
-/// the point's side of its zero set (the same sign of f): (ratio, weight).
-fn pooled_over_neighbours(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, votes: &VisibilityVotes, k: usize, field: Option<&[f32]>) -> Vec<(f32, f32)> {
-    let side = |i: usize| field.map(|f| f[i] >= 0.0);
+/// the point's side of its zero set (the same sign of f), and from the same neighbours over
+/// the first `POOLED_NEIGHBOURS` of them whatever their side: [on its side, around it], each
+/// (ratio, weight). Without `field` and with `k` = `POOLED_NEIGHBOURS` the two are equal.
+fn pooled_over_neighbours(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, votes: &VisibilityVotes, k: usize, field: Option<&[f32]>) -> Vec<[(f32, f32); 2]> {
+    let ratio = |(vote, weight): (f32, f32)| (if weight > 0.0 { vote / weight } else { 0.0 }, weight);
     (0..points.len())
         .into_par_iter()
         .map(|i| {
-            let (mut vote, mut weight) = (0.0f32, 0.0f32);
-            for (j, _) in index.nearest(points[i], k) {
+            let (mut on_side, mut around) = ((0.0f32, 0.0f32), (0.0f32, 0.0f32));
+            for (rank, (j, _)) in index.nearest(points[i], k).into_iter().enumerate() {
                 let j = j as usize;
-                if side(j) != side(i) {
-                    continue;
+                let facing = dot(normals[i], normals[j]) >= 0.0;
+                let vote = if facing { votes.vote[j] } else { -votes.vote[j] };
+                if side_of(field, j) == side_of(field, i) {
+                    on_side = (on_side.0 + vote, on_side.1 + votes.weight[j]);
                 }
-                let same_side = dot(normals[i], normals[j]) >= 0.0;
-                vote += if same_side { votes.vote[j] } else { -votes.vote[j] };
-                weight += votes.weight[j];
+                if rank < POOLED_NEIGHBOURS {
+                    around = (around.0 + vote, around.1 + votes.weight[j]);
+                }
             }
-            (if weight > 0.0 { vote / weight } else { 0.0 }, weight)
+            [ratio(on_side), ratio(around)]
         })
         .collect()
+}
+
+/// The side of the zero set point `i` lies on (the sign of `field[i]`; `None` without a field).
+fn side_of(field: Option<&[f32]>, i: usize) -> Option<bool> {
+    field.map(|f| f[i] >= 0.0)
 }
 
 /// Each point's votes pooled over its whole sheet (`sheet[i]` labels point i's): (ratio,

@@ -359,8 +359,9 @@ struct Oriented {
     jet_points: usize,
 }
 
-/// Outward normals from the field's inward ones at `points` (normalized), where the field
-/// takes the values `f`: directions from
+/// Outward normals from the field's inward ones at `points` (normalized), whose sides of the
+/// zero set the signs of `f` give (the field's values there, or where the points lay before
+/// a projection onto the zero set): directions from
 /// local plane fits where they resolve the surface (`config.local_fit`), signs checked against
 /// the cloud's visibility (all flipped when it contradicts the cloud as a whole and
 /// `config.orient_globally`; flipped where it contradicts them when
