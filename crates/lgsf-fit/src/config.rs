@@ -238,15 +238,27 @@ pub struct FitConfig {
     /// checked by the visibility check afterwards (BENCHMARKS.md, "Clean and low-noise clouds: discs, sheets and
     /// local planes").
     pub local_fit: bool,
-    /// After the sign check, give every point the direction of its adaptive-scale jet
+    /// After the sign check, give points the direction of their adaptive-scale jet
     /// (`lgsf_geom::adaptive_jets`: a degree-2 fit at the largest of 10 to 64 nearest points
     /// that face its way whose residual the local noise explains), on the side of its
-    /// checked normal; points without a jet keep theirs (BENCHMARKS.md, "Local jets").
+    /// checked normal: every point that has one, or weighed against the field's direction
+    /// with `jet_blend`; points without a jet keep theirs (BENCHMARKS.md, "Local jets" and
+    /// "Field or jet, point by point").
     pub jet_directions: bool,
     /// `jet_directions` for a noisy cloud.
     pub noisy_jet_directions: bool,
     /// How many times the local noise level a jet's residual variance may be (1 to 100).
     pub jet_noise_factor: f64,
+    /// With `jet_directions`, average each point's direction with its jet's by inverse
+    /// error variances instead of taking the jet's: the jet's error variance is
+    /// `jet_bias_factor` times the variance its fit says the noise leaves, the field's what
+    /// is left of their squared disagreement, both pooled over the 64 nearest points that
+    /// face its way. The jets win where the field smooths what the points resolve, the field
+    /// where the noise is large against the spacing.
+    pub jet_blend: bool,
+    /// How many times its noise variance a jet's error variance is taken to be in
+    /// `jet_blend` (1 to 100).
+    pub jet_bias_factor: f64,
     /// Points in each local plane fit, the point included (4 to 64).
     pub local_fit_neighbours: usize,
     /// Largest surface variation `lambda_min / sum lambda` (0 to 1/3) of a resolved patch.
@@ -342,6 +354,8 @@ impl FitConfig {
             jet_directions: false,
             noisy_jet_directions: false,
             jet_noise_factor: 1.5,
+            jet_blend: false,
+            jet_bias_factor: 4.0,
             local_fit_neighbours: 10,
             local_fit_max_variation: 0.005,
             local_fit_min_disagreement_deg: 15.0,
@@ -418,7 +432,18 @@ impl FitConfig {
             // cloud and 60 s for a noisy one (`fast`: 60 s for every cloud). Clean and low-noise
             // clouds match the field against the 1, 2 and 4 nearest raw points (K 4): sharper
             // detail over 35,000 steps (BENCHMARKS.md, "K 4 for clean and low-noise clouds").
-            Preset::Default => Self { max_iter: 35_000, warm_up: 3_500, knn_k: 4, ..small_batch.clone() },
+            // After the sign check, a clean or low-noise cloud's directions are averaged with
+            // their jets' by what each is measured to miss: the jets win
+            // where a dense cloud resolves what the field smooths, the field where the noise
+            // is large against the spacing (BENCHMARKS.md, "Field or jet, point by point").
+            Preset::Default => Self {
+                max_iter: 35_000,
+                warm_up: 3_500,
+                knn_k: 4,
+                jet_directions: true,
+                jet_blend: true,
+                ..small_batch.clone()
+            },
             // 1,500 steps for every cloud from the learned initialization; on clean and
             // low-noise clouds the signs are checked on the planes of every flat neighbourhood
             // and the directions are then the adaptive jets' (BENCHMARKS.md, "Local jets").
@@ -571,9 +596,10 @@ impl FitConfig {
         let local_ok = (4..=64).contains(&self.local_fit_neighbours)
             && (0.0..=1.0 / 3.0).contains(&self.local_fit_max_variation)
             && (0.0..=90.0).contains(&self.local_fit_min_disagreement_deg)
-            && (1.0..=100.0).contains(&self.jet_noise_factor);
+            && (1.0..=100.0).contains(&self.jet_noise_factor)
+            && (1.0..=100.0).contains(&self.jet_bias_factor);
         if !local_ok {
-            return fail("local_fit_neighbours must be in 4..=64, local_fit_max_variation in [0, 1/3], local_fit_min_disagreement_deg in [0, 90] and jet_noise_factor in [1, 100]");
+            return fail("local_fit_neighbours must be in 4..=64, local_fit_max_variation in [0, 1/3], local_fit_min_disagreement_deg in [0, 90], and jet_noise_factor and jet_bias_factor in [1, 100]");
         }
         if self.progress_every < 1 {
             return fail("progress_every must be at least 1");
@@ -724,13 +750,23 @@ mod tests {
         assert_eq!((c.local_fit, c.local_fit_max_variation, c.local_fit_min_disagreement_deg, c.jet_directions), (true, 0.05, 0.0, true));
         let noisy = c.adapted_to_noise(1.0);
         assert_eq!((noisy.max_iter, noisy.warm_up, noisy.local_fit, noisy.jet_directions), (1_500, 150, false, false), "noisy clouds keep the field's directions");
-        assert!(!FitConfig::preset(Preset::Default).jet_directions);
+        assert!(!c.jet_blend, "every point takes its jet");
         c.validate().unwrap();
         for factor in [0.5, 101.0] {
             assert!(FitConfig::from_params(&serde_json::json!({"jet_noise_factor": factor})).is_err());
         }
         let jet = FitConfig::from_params(&serde_json::json!({"jet_directions": true, "jet_noise_factor": 3.0})).unwrap();
         assert_eq!((jet.jet_directions, jet.noisy_jet_directions, jet.jet_noise_factor), (true, true, 3.0), "an explicit value is meant for every cloud");
+    }
+
+    #[test]
+    fn default_takes_jets_where_they_resolve_the_surface() {
+        let c = FitConfig::preset(Preset::Default);
+        assert_eq!((c.jet_directions, c.jet_blend, c.jet_bias_factor), (true, true, 4.0));
+        assert!(!c.adapted_to_noise(1.0).jet_directions, "noisy clouds keep the field's directions");
+        for factor in [0.5, 101.0] {
+            assert!(FitConfig::from_params(&serde_json::json!({"jet_bias_factor": factor})).is_err());
+        }
     }
 
     #[test]

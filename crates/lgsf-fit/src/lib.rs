@@ -104,7 +104,9 @@ pub struct FitSummary {
     /// (`FitConfig::local_fit`); the other `input_points - local_fit_points` are the field's.
     /// Counted before the jets: with `jet_directions`, a jet's direction replaces a plane's.
     pub local_fit_points: usize,
-    /// Normals whose final direction is their adaptive jet's (`FitConfig::jet_directions`).
+    /// Normals whose final direction is their adaptive jet's (`FitConfig::jet_directions`), or
+    /// with `FitConfig::jet_blend` more than half their jet's; the rest keep the field's
+    /// (or a local plane's).
     pub jet_points: usize,
     /// Training steps run, all rounds together (the field and every denoising refit).
     pub steps_run: usize,

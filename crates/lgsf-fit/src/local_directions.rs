@@ -6,10 +6,14 @@
 //! neighbourhood is flat ([`LocalPlane::variation`] small: resolved, and no second sheet
 //! among the neighbours) and the field disagrees with it, the plane's direction is taken,
 //! with the field's sign; everywhere else the field's normal (Eq. 12) stays. An adaptive jet
-//! ([`LocalJet`]) has chosen its own neighbourhood, so every point that has one takes its
-//! direction, on the side its normal was on.
+//! ([`LocalJet`]) has chosen its own neighbourhood; a point takes its direction, on the side
+//! its normal was on, everywhere when the field is too coarse to be the better of the two
+//! ([`take_jets`]), or weighed against the field's by what each is measured to miss
+//! ([`blend_jets`]).
 
-use lgsf_geom::{LocalJet, LocalPlane};
+use crate::orientation::dot;
+use lgsf_geom::{facing_nearest, LocalJet, LocalPlane, PointIndex};
+use rayon::prelude::*;
 
 /// When a plane's direction replaces the field's.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -36,6 +40,69 @@ pub(crate) fn take_jets(normals: &mut [[f32; 3]], jets: &[Option<LocalJet>]) -> 
     take_directions(normals, jets.iter().map(|jet| jet.map(|jet| jet.normal)), 0.0)
 }
 
+/// Points around a point (itself included) whose disagreements and jet variances are pooled
+/// in [`blend_jets`].
+pub(crate) const BLEND_NEIGHBOURS: usize = 64;
+
+/// How [`blend_jets`] weighs a jet against the field.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct JetBlend {
+    /// How many times its noise variance a jet's error variance is taken to be (what the
+    /// fit does not model adds to what the noise leaves).
+    pub bias_factor: f64,
+}
+
+/// Each unit normal (the field's, or a local plane's) averaged with its jet, signed to its
+/// side, by inverse error variances: the jet's is `bias_factor` times its noise variance,
+/// the field's what is left of the squared angle between the two once the jet's is taken out,
+/// both pooled over the [`BLEND_NEIGHBOURS`] nearest points that face the point's way. Where
+/// the field smooths detail a dense cloud resolves, it disagrees with the jets by more than
+/// their noise explains and the jets win; where the noise is large against the spacing, the
+/// jets' variance is and the field keeps its direction. Returns how many normals took more
+/// than half of their jet's direction.
+pub(crate) fn blend_jets(points: &[[f32; 3]], normals: &mut [[f32; 3]], jets: &[Option<LocalJet>], index: &PointIndex, params: JetBlend) -> usize {
+    assert_eq!(normals.len(), jets.len(), "one jet per normal");
+    let signed: Vec<Option<[f32; 3]>> = normals.iter().zip(jets).map(|(n, jet)| jet.map(|jet| if dot(*n, jet.normal) < 0.0 { jet.normal.map(|c| -c) } else { jet.normal })).collect();
+    let squared_angle: Vec<f64> = normals.iter().zip(&signed).map(|(n, jet)| jet.map_or(0.0, |jet| f64::from(dot(*n, jet).clamp(-1.0, 1.0)).acos().powi(2))).collect();
+    let sides: &[[f32; 3]] = normals;
+    let weights: Vec<f64> = (0..normals.len())
+        .into_par_iter()
+        .map(|i| {
+            if jets[i].is_none() {
+                return 0.0;
+            }
+            let (mut disagreement, mut variance, mut count) = (0.0, 0.0, 0usize);
+            for j in facing_nearest(points, Some(sides), index, i, BLEND_NEIGHBOURS) {
+                let Some(other) = jets[j as usize] else { continue };
+                disagreement += squared_angle[j as usize];
+                variance += f64::from(other.variance);
+                count += 1;
+            }
+            if count == 0 {
+                return 0.0;
+            }
+            let jet_error = params.bias_factor * variance / count as f64;
+            let field_error = (disagreement / count as f64 - jet_error).max(0.0);
+            if field_error + jet_error > 0.0 { field_error / (field_error + jet_error) } else { 0.0 }
+        })
+        .collect();
+    let mut jet_points = 0;
+    for ((normal, jet), w) in normals.iter_mut().zip(&signed).zip(&weights) {
+        let Some(jet) = jet else { continue };
+        if *w <= 0.0 {
+            continue;
+        }
+        let w = *w as f32;
+        let mixed: [f32; 3] = std::array::from_fn(|c| w * jet[c] + (1.0 - w) * normal[c]);
+        let len = dot(mixed, mixed).sqrt();
+        if len > 0.0 {
+            *normal = mixed.map(|c| c / len);
+        }
+        jet_points += usize::from(w > 0.5);
+    }
+    jet_points
+}
+
 /// Replaces each normal by its unit `direction`, where there is one that differs from it by
 /// more than `min_disagreement_deg` (every one for 0), on the normal's side; returns how many
 /// were replaced.
@@ -44,7 +111,7 @@ fn take_directions(normals: &mut [[f32; 3]], directions: impl Iterator<Item = Op
     let mut replaced = 0;
     for (normal, direction) in normals.iter_mut().zip(directions) {
         let Some(direction) = direction else { continue };
-        let dot: f32 = normal.iter().zip(direction).map(|(a, b)| a * b).sum();
+        let dot = dot(*normal, direction);
         if min_disagreement_deg <= 0.0 || dot.abs() < max_cos {
             let sign = if dot < 0.0 { -1.0 } else { 1.0 };
             *normal = direction.map(|c| sign * c);
@@ -83,11 +150,44 @@ mod tests {
     #[test]
     fn jets_replace_wherever_they_exist_on_the_normals_side() {
         let (c20, s20) = (20f32.to_radians().cos(), 20f32.to_radians().sin());
-        let jet = |normal| Some(LocalJet { normal, neighbours: 30 });
+        let jet = |normal| Some(LocalJet { normal, neighbours: 30, variance: 0.0 });
         let mut normals = vec![[s20, 0.0, -c20], [s20, 0.0, c20], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]];
         let jets = [jet([0.0, 0.0, 1.0]), None, jet([0.0, 0.0, 1.0]), jet([0.0, 0.0, -1.0])];
         assert_eq!(take_jets(&mut normals, &jets), 3);
         assert_eq!(normals, vec![[0.0, 0.0, -1.0], [s20, 0.0, c20], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]);
+    }
+
+    /// Blends on a 10 x 10 grid where every point has the same field normal, 10 degrees off
+    /// its jet's `[0, 0, 1]` (each point's jet given by `jet`), so the pooled means are one
+    /// point's values: the angle of each result from the jet, in degrees.
+    fn blended(jet: impl Fn(usize) -> Option<LocalJet>, params: JetBlend) -> (Vec<f64>, usize) {
+        let points: Vec<[f32; 3]> = (0..100).map(|i| [(i % 10) as f32 * 0.01, (i / 10) as f32 * 0.01, 0.0]).collect();
+        let (c10, s10) = (10f32.to_radians().cos(), 10f32.to_radians().sin());
+        let mut normals = vec![[s10, 0.0, c10]; 100];
+        let jets: Vec<Option<LocalJet>> = (0..100).map(jet).collect();
+        let taken = blend_jets(&points, &mut normals, &jets, &PointIndex::new(&points), params);
+        (normals.iter().map(|n| f64::from(n[0].atan2(n[2])).to_degrees()).collect(), taken)
+    }
+
+    #[test]
+    fn a_jet_is_weighed_against_the_field_by_what_each_is_measured_to_miss() {
+        let jet = |variance_deg: f64| Some(LocalJet { normal: [0.0, 0.0, -1.0], neighbours: 30, variance: variance_deg.to_radians().powi(2) as f32 });
+        let params = JetBlend { bias_factor: 3.0 };
+        // a noise-free jet: the field's 10 degrees are all its own error, the jet is taken
+        let (angles, taken) = blended(|_| jet(0.0), params);
+        assert!(angles.iter().all(|a| a.abs() < 1e-3) && taken == 100, "{angles:?}");
+        // a jet whose error (3 x 6^2 = 108 square degrees) explains the 100 of disagreement
+        let (angles, taken) = blended(|_| jet(6.0), params);
+        assert!(angles.iter().all(|a| (a - 10.0).abs() < 1e-3) && taken == 0, "{angles:?}");
+        // 3 x 4^2 = 48 of the 100 square degrees are the jet's, 52 the field's: weight 0.52
+        // for the jet; the unit mean of the two directions is then 4.80 degrees from the jet
+        let (w, theta) = (0.52f64, 10f64.to_radians());
+        let expected = ((1.0 - w) * theta.sin()).atan2(w + (1.0 - w) * theta.cos()).to_degrees();
+        let (angles, taken) = blended(|_| jet(4.0), params);
+        assert!(angles.iter().all(|a| (a - expected).abs() < 1e-3) && taken == 100, "{expected}: {angles:?}");
+        // a point without a jet keeps the field's direction
+        let (angles, taken) = blended(|i| if i == 5 { None } else { jet(0.0) }, params);
+        assert!((angles[5] - 10.0).abs() < 1e-3 && taken == 99, "{angles:?}");
     }
 
     #[test]

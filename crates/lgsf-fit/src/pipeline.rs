@@ -3,7 +3,7 @@
 
 use crate::convergence::{ConvergenceParams, ConvergenceWatch, StopReason, TrainingPlan};
 use crate::inference::{aggregate_normals, project_points, sample_field, Aggregation, FieldSample, EVAL_CHUNK};
-use crate::local_directions::{take_jets, take_resolved_planes, LocalFitParams};
+use crate::local_directions::{blend_jets, take_jets, take_resolved_planes, JetBlend, LocalFitParams};
 use crate::network::{Mlp, Workspace};
 use crate::orientation::{check_orientation, OrientationCheck, OrientationParams, PointContext};
 use crate::train::{Schedule, Trainer, TrainingSet};
@@ -366,7 +366,8 @@ struct Oriented {
 /// the cloud's visibility (all flipped when it contradicts the cloud as a whole and
 /// `config.orient_globally`; flipped where it contradicts them when
 /// `config.orient_by_visibility`) and rated, then the directions of adaptive jets on the
-/// checked sides (`config.jet_directions`).
+/// checked sides, taken or weighed against the field's (`config.jet_directions`,
+/// `config.jet_blend`).
 fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], f: &[f32], config: &FitConfig) -> Oriented {
     let mut normals: Vec<[f32; 3]> = inward.iter().map(|n| n.map(|v| -v)).collect();
     let index = PointIndex::new(points);
@@ -389,7 +390,12 @@ fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], f: &[f32], config:
     let jet_points = if config.jet_directions {
         // each point's jet among the points on its side: the two sides of a thin wall apart
         let jets = adaptive_jets(points, Some(&normals), &index, config.jet_noise_factor);
-        take_jets(&mut normals, &jets)
+        if config.jet_blend {
+            let params = JetBlend { bias_factor: config.jet_bias_factor };
+            blend_jets(points, &mut normals, &jets, &index, params)
+        } else {
+            take_jets(&mut normals, &jets)
+        }
     } else {
         0
     };

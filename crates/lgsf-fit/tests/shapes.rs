@@ -188,6 +188,26 @@ fn a_clean_bowl_points_outward_inside_and_out() {
     assert!(jet_errors.rmse_unoriented < errors.rmse_unoriented, "jets {} vs {} degrees", jet_errors.rmse_unoriented, errors.rmse_unoriented);
 }
 
+/// The blend decides point by point from what it measures: on a sphere with noise about a
+/// third of its spacing, and on the same sphere clean, it comes out closer to the better of
+/// the field and the jets alone than to the worse, whichever the better is.
+#[test]
+fn blended_jets_lean_to_the_better_of_field_and_jets() {
+    let field = FitConfig { noise_adaptive: false, ..config(&[Task::Normals], 300) };
+    let jets = FitConfig { jet_directions: true, ..field.clone() };
+    let blend = FitConfig { jet_blend: true, jet_bias_factor: 4.0, ..jets.clone() };
+    for noise in [0.03, 0.0] {
+        let (cloud, gt) = sphere(2000, 1.0, noise, 2);
+        let rmse = |c: &FitConfig| {
+            let out = fit(&cloud, c, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+            (normal_errors(&out.normals, &gt).rmse_unoriented, out.summary.jet_points)
+        };
+        let ((f, _), (j, _), (b, taken)) = (rmse(&field), rmse(&jets), rmse(&blend));
+        eprintln!("noise {noise}: field {f}, jets {j}, blend {b} ({taken} took mostly their jets)");
+        assert!(b < (f + j) / 2.0, "noise {noise}: field {f}, jets {j}, blend {b} degrees");
+    }
+}
+
 #[test]
 fn same_seed_and_threads_give_identical_output() {
     let (cloud, _) = sphere(1000, 1.0, 0.01, 4);

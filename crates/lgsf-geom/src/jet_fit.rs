@@ -11,6 +11,9 @@
 //! residual variance is within `noise_factor` times that level (at the smallest when none
 //! is). On a clean surface that is a small neighbourhood, under noise a large one, at a
 //! crease the smallest.
+//!
+//! Each jet also carries the variance the noise leaves in its direction (from the
+//! least-squares fit), to weigh it against a smooth field's.
 
 use rayon::prelude::*;
 
@@ -51,13 +54,19 @@ pub struct LocalJet {
     /// The neighbourhood size it was fitted at: one of [`JET_SCALES`], or every point of a
     /// cloud smaller than the smallest.
     pub neighbours: usize,
+    /// Variance (radians squared) the noise leaves in the normal's direction: the fit's
+    /// residual variance carried through the least-squares solution to its two slopes at
+    /// the point. What the fit does not model (a crease, higher-order terms) is not in it.
+    pub variance: f32,
 }
 
-/// One jet fit: its normal at the point and the residual variance of the fit.
+/// One jet fit: its normal at the point, the residual variance of the fit and the variance
+/// that leaves in the normal's direction.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Jet {
     normal: [f64; 3],
     residual: f64,
+    variance: f64,
     /// RMS distance of the neighbourhood from the point along the plane.
     spread: f64,
 }
@@ -70,8 +79,8 @@ impl Jet {
     }
 }
 
-/// The adaptive-scale jet of each of `points` (`index` indexes exactly `points`), in
-/// parallel; `None` where no neighbourhood supports a jet (a cloud of fewer than seven
+/// The adaptive-scale jet of each of `points` (`index` indexes exactly `points`), with its
+/// variance, in parallel; `None` where no neighbourhood supports a jet (a cloud of fewer than seven
 /// points, or neighbourhoods all coincident or on a line). With `sides` (a vector per point,
 /// e.g. its oriented normal) a point's neighbourhoods hold only points whose side faces its
 /// way, among its [`SIDE_SEARCH`] times as many nearest: the other side of a thin wall,
@@ -79,11 +88,7 @@ impl Jet {
 pub fn adaptive_jets(points: &[[f32; 3]], sides: Option<&[[f32; 3]]>, index: &PointIndex, noise_factor: f64) -> Vec<Option<LocalJet>> {
     debug_assert_eq!(index.len(), points.len(), "the index must be built on `points`");
     assert!(sides.is_none_or(|s| s.len() == points.len()), "one side per point");
-    // the `k` nearest points of point `i` (itself first) that face its way
-    let facing = |i: usize, k: usize| -> Vec<u32> {
-        let Some(sides) = sides else { return index.nearest(points[i], k).into_iter().map(|(j, _)| j).collect() };
-        index.nearest(points[i], SIDE_SEARCH * k).into_iter().map(|(j, _)| j).filter(|&j| facing_dot(sides[i], sides[j as usize]) >= 0.0).take(k).collect()
-    };
+    let facing = |i: usize, k: usize| facing_nearest(points, sides, index, i, k);
     let coordinates = |ids: &[u32]| -> Vec<[f64; 3]> { ids.iter().map(|&j| points[j as usize].map(f64::from)).collect() };
     let smallest = JET_SCALES[0];
     let residuals: Vec<f64> = (0..points.len())
@@ -110,14 +115,24 @@ pub fn adaptive_jets(points: &[[f32; 3]], sides: Option<&[[f32; 3]]>, index: &Po
                 .find(|(jet, _)| jet.explained_by(level, noise_factor))
                 .or_else(|| fitted(smallest.min(near.len())))?;
             let (jet, neighbours) = chosen;
-            Some(LocalJet { normal: jet.normal.map(|c| c as f32), neighbours })
+            Some(LocalJet { normal: jet.normal.map(|c| c as f32), neighbours, variance: jet.variance as f32 })
         })
         .collect()
 }
 
+/// The `k` nearest of `points` to point `i` (itself first; `index` indexes exactly `points`)
+/// whose `sides` face its way (a non-negative dot product), among its [`SIDE_SEARCH`] times
+/// `k` nearest; without `sides` simply its `k` nearest.
+pub fn facing_nearest(points: &[[f32; 3]], sides: Option<&[[f32; 3]]>, index: &PointIndex, i: usize, k: usize) -> Vec<u32> {
+    let Some(sides) = sides else { return index.nearest(points[i], k).into_iter().map(|(j, _)| j).collect() };
+    index.nearest(points[i], SIDE_SEARCH * k).into_iter().map(|(j, _)| j).filter(|&j| facing_dot(sides[i], sides[j as usize]) >= 0.0).take(k).collect()
+}
+
 /// The degree-2 jet through `hood` (the point's neighbourhood, the point included) in the
-/// frame of the neighbourhood's plane, with its origin at `centre`: its normal at `centre`
-/// and its residual variance (squared residuals over the degrees of freedom). `None` for
+/// frame of the neighbourhood's plane, with its origin at `centre`: its normal at `centre`,
+/// its residual variance (squared residuals over the degrees of freedom) and the variance of
+/// the normal's direction (the residual variance times the diagonal of the inverse normal
+/// matrix at the two slopes, in radians squared for small angles). `None` for
 /// fewer than seven points or a neighbourhood without a plane or with too little spread in
 /// it to determine a quadratic.
 fn fit_jet(centre: [f64; 3], hood: &[[f64; 3]]) -> Option<Jet> {
@@ -156,7 +171,8 @@ fn fit_jet(centre: [f64; 3], hood: &[[f64; 3]]) -> Option<Jet> {
             }
         }
     }
-    let coef = solve_positive_definite(normal_matrix, rhs)?;
+    let factor = cholesky(normal_matrix)?;
+    let coef = factor.solve(rhs);
     let squared: f64 = local.iter().map(|l| {
         let a = terms(l);
         let fit: f64 = a.iter().zip(&coef).map(|(x, c)| x * c).sum();
@@ -164,12 +180,17 @@ fn fit_jet(centre: [f64; 3], hood: &[[f64; 3]]) -> Option<Jet> {
     }).sum();
     let (du, dv) = (coef[1] / spread, coef[2] / spread);
     let normal = unit([n[0] - du * t1[0] - dv * t2[0], n[1] - du * t1[1] - dv * t2[1], n[2] - du * t1[2] - dv * t2[2]]);
-    Some(Jet { normal, residual: squared / (hood.len() - TERMS) as f64, spread })
+    let residual = squared / (hood.len() - TERMS) as f64;
+    let variance = residual * (factor.inverse_diagonal(1) + factor.inverse_diagonal(2)) / (spread * spread);
+    Some(Jet { normal, residual, variance, spread })
 }
 
-/// Solves `a x = b` for a symmetric positive definite `a` (Cholesky); `None` when a pivot is
-/// not clearly positive (the points do not determine a quadratic).
-fn solve_positive_definite(a: [[f64; TERMS]; TERMS], b: [f64; TERMS]) -> Option<[f64; TERMS]> {
+/// The Cholesky factor `L` of a symmetric positive definite matrix (`a = L L^T`).
+struct Cholesky([[f64; TERMS]; TERMS]);
+
+/// Factors `a`; `None` when a pivot is not clearly positive (the points do not determine a
+/// quadratic).
+fn cholesky(a: [[f64; TERMS]; TERMS]) -> Option<Cholesky> {
     let scale = (0..TERMS).map(|i| a[i][i]).fold(0.0, f64::max);
     let mut l = [[0.0; TERMS]; TERMS];
     for i in 0..TERMS {
@@ -185,15 +206,35 @@ fn solve_positive_definite(a: [[f64; TERMS]; TERMS], b: [f64; TERMS]) -> Option<
             }
         }
     }
-    let mut y = [0.0; TERMS];
-    for i in 0..TERMS {
-        y[i] = (b[i] - (0..i).map(|k| l[i][k] * y[k]).sum::<f64>()) / l[i][i];
+    Some(Cholesky(l))
+}
+
+impl Cholesky {
+    /// `L^-1 b` (forward substitution).
+    fn forward(&self, b: [f64; TERMS]) -> [f64; TERMS] {
+        let l = &self.0;
+        let mut y = [0.0; TERMS];
+        for i in 0..TERMS {
+            y[i] = (b[i] - (0..i).map(|k| l[i][k] * y[k]).sum::<f64>()) / l[i][i];
+        }
+        y
     }
-    let mut x = [0.0; TERMS];
-    for i in (0..TERMS).rev() {
-        x[i] = (y[i] - (i + 1..TERMS).map(|k| l[k][i] * x[k]).sum::<f64>()) / l[i][i];
+
+    /// Solves `a x = b`.
+    fn solve(&self, b: [f64; TERMS]) -> [f64; TERMS] {
+        let l = &self.0;
+        let y = self.forward(b);
+        let mut x = [0.0; TERMS];
+        for i in (0..TERMS).rev() {
+            x[i] = (y[i] - (i + 1..TERMS).map(|k| l[k][i] * x[k]).sum::<f64>()) / l[i][i];
+        }
+        x
     }
-    Some(x)
+
+    /// Entry `(i, i)` of `a^-1 = L^-T L^-1`: the squared length of `L^-1 e_i`.
+    fn inverse_diagonal(&self, i: usize) -> f64 {
+        self.forward(std::array::from_fn(|r| if r == i { 1.0 } else { 0.0 })).iter().map(|v| v * v).sum()
+    }
 }
 
 /// The coordinate axis least aligned with the unit `n`.
@@ -228,19 +269,26 @@ mod tests {
     }
 
     #[test]
-    fn solves_a_hand_computed_system() {
-        // a = L L^T with L lower triangular of ones: x = (1, ..., 1) gives b_i = sum_j a_ij
+    fn solves_and_inverts_a_hand_computed_system() {
+        // a = L L^T with L lower triangular of ones: x = (1, ..., 1) gives b_i = sum_j a_ij;
+        // L^-1 is the bidiagonal matrix of 1 on and -1 below the diagonal, so (a^-1)_ii =
+        // |L^-1 e_i|^2 = 2 for every i but the last, 1 for the last
         let l: [[f64; TERMS]; TERMS] = std::array::from_fn(|i| std::array::from_fn(|j| if j <= i { 1.0 } else { 0.0 }));
         let a: [[f64; TERMS]; TERMS] = std::array::from_fn(|i| std::array::from_fn(|j| (0..TERMS).map(|k| l[i][k] * l[j][k]).sum()));
         let b: [f64; TERMS] = std::array::from_fn(|i| a[i].iter().sum());
-        let x = solve_positive_definite(a, b).unwrap();
+        let factor = cholesky(a).unwrap();
+        let x = factor.solve(b);
         assert!(x.iter().all(|v| (v - 1.0).abs() < 1e-12), "{x:?}");
+        for i in 0..TERMS {
+            let expected = if i + 1 < TERMS { 2.0 } else { 1.0 };
+            assert!((factor.inverse_diagonal(i) - expected).abs() < 1e-12, "{i}: {}", factor.inverse_diagonal(i));
+        }
         let mut singular = a;
         singular[5] = singular[4];
         for r in 0..TERMS {
             singular[r][5] = singular[r][4];
         }
-        assert_eq!(solve_positive_definite(singular, b), None);
+        assert!(cholesky(singular).is_none());
     }
 
     #[test]
@@ -315,6 +363,28 @@ mod tests {
         assert!(jets.iter().all(|j| angle_deg(j.normal, [0.0, 0.0, 1.0]) < 5.0), "every normal across the wall");
         let largest = jets.iter().filter(|j| j.neighbours == 64).count();
         assert!(largest * 10 >= jets.len() * 9, "{largest} of {} at 64 neighbours", jets.len());
+    }
+
+    #[test]
+    fn the_variance_of_a_direction_is_what_the_noise_leaves_in_it() {
+        // a noisy plane, its jets fitted many times over fresh noise: the spread of the
+        // normals' directions about the truth matches the variance each fit predicts
+        let (h, sigma) = (0.01, 0.002);
+        let centre_id = 20 * 40 + 20;
+        let (mut predicted, mut observed) = (0.0, 0.0);
+        let trials = 200;
+        for seed in 0..trials {
+            let cloud = grid(40, h, 0.0, sigma, 100 + seed);
+            let index = PointIndex::new(&cloud);
+            let near: Vec<[f64; 3]> = index.nearest(cloud[centre_id], 64).into_iter().map(|(j, _)| cloud[j as usize].map(f64::from)).collect();
+            let jet = fit_jet(cloud[centre_id].map(f64::from), &near).unwrap();
+            predicted += jet.variance / trials as f64;
+            observed += (jet.normal[0].powi(2) + jet.normal[1].powi(2)) / trials as f64;
+        }
+        assert!((observed / predicted - 1.0).abs() < 0.25, "observed {observed}, predicted {predicted}");
+        let clean = grid(40, h, 0.0, 0.0, 0);
+        let jets = adaptive_jets(&clean, None, &PointIndex::new(&clean), 1.5);
+        assert!(jets.iter().all(|j| j.unwrap().variance < 1e-12), "a clean plane leaves no variance");
     }
 
     #[test]

@@ -21,7 +21,7 @@ pub mod normalize;
 pub mod sampling;
 pub mod visibility;
 
-pub use jet_fit::{adaptive_jets, LocalJet};
+pub use jet_fit::{adaptive_jets, facing_nearest, LocalJet};
 pub use knn::PointIndex;
 pub use local_fit::{local_planes, LocalPlane};
 pub use marching::{extract_isosurface, GridSpec};
