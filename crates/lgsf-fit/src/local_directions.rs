@@ -44,23 +44,16 @@ pub(crate) fn take_jets(normals: &mut [[f32; 3]], jets: &[Option<LocalJet>]) -> 
 /// in [`blend_jets`].
 pub(crate) const BLEND_NEIGHBOURS: usize = 64;
 
-/// How [`blend_jets`] weighs a jet against the field.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct JetBlend {
-    /// How many times its noise variance a jet's error variance is taken to be (what the
-    /// fit does not model adds to what the noise leaves).
-    pub bias_factor: f64,
-}
-
 /// Each unit normal (the field's, or a local plane's) averaged with its jet, signed to its
-/// side, by inverse error variances: the jet's is `bias_factor` times its noise variance,
+/// side, by inverse error variances: the jet's is `bias_factor` times its noise variance
+/// (what the fit does not model adds to what the noise leaves),
 /// the field's what is left of the squared angle between the two once the jet's is taken out,
 /// both pooled over the [`BLEND_NEIGHBOURS`] nearest points that face the point's way. Where
 /// the field smooths detail a dense cloud resolves, it disagrees with the jets by more than
 /// their noise explains and the jets win; where the noise is large against the spacing, the
 /// jets' variance is and the field keeps its direction. Returns how many normals took more
 /// than half of their jet's direction.
-pub(crate) fn blend_jets(points: &[[f32; 3]], normals: &mut [[f32; 3]], jets: &[Option<LocalJet>], index: &PointIndex, params: JetBlend) -> usize {
+pub(crate) fn blend_jets(points: &[[f32; 3]], normals: &mut [[f32; 3]], jets: &[Option<LocalJet>], index: &PointIndex, bias_factor: f64) -> usize {
     assert_eq!(normals.len(), jets.len(), "one jet per normal");
     let signed: Vec<Option<[f32; 3]>> = normals.iter().zip(jets).map(|(n, jet)| jet.map(|jet| if dot(*n, jet.normal) < 0.0 { jet.normal.map(|c| -c) } else { jet.normal })).collect();
     let squared_angle: Vec<f64> = normals.iter().zip(&signed).map(|(n, jet)| jet.map_or(0.0, |jet| f64::from(dot(*n, jet).clamp(-1.0, 1.0)).acos().powi(2))).collect();
@@ -81,7 +74,7 @@ pub(crate) fn blend_jets(points: &[[f32; 3]], normals: &mut [[f32; 3]], jets: &[
             if count == 0 {
                 return 0.0;
             }
-            let jet_error = params.bias_factor * variance / count as f64;
+            let jet_error = bias_factor * variance / count as f64;
             let field_error = (disagreement / count as f64 - jet_error).max(0.0);
             if field_error + jet_error > 0.0 { field_error / (field_error + jet_error) } else { 0.0 }
         })
@@ -160,33 +153,33 @@ mod tests {
     /// Blends on a 10 x 10 grid where every point has the same field normal, 10 degrees off
     /// its jet's `[0, 0, 1]` (each point's jet given by `jet`), so the pooled means are one
     /// point's values: the angle of each result from the jet, in degrees.
-    fn blended(jet: impl Fn(usize) -> Option<LocalJet>, params: JetBlend) -> (Vec<f64>, usize) {
+    fn blended(jet: impl Fn(usize) -> Option<LocalJet>, bias_factor: f64) -> (Vec<f64>, usize) {
         let points: Vec<[f32; 3]> = (0..100).map(|i| [(i % 10) as f32 * 0.01, (i / 10) as f32 * 0.01, 0.0]).collect();
         let (c10, s10) = (10f32.to_radians().cos(), 10f32.to_radians().sin());
         let mut normals = vec![[s10, 0.0, c10]; 100];
         let jets: Vec<Option<LocalJet>> = (0..100).map(jet).collect();
-        let taken = blend_jets(&points, &mut normals, &jets, &PointIndex::new(&points), params);
+        let taken = blend_jets(&points, &mut normals, &jets, &PointIndex::new(&points), bias_factor);
         (normals.iter().map(|n| f64::from(n[0].atan2(n[2])).to_degrees()).collect(), taken)
     }
 
     #[test]
     fn a_jet_is_weighed_against_the_field_by_what_each_is_measured_to_miss() {
         let jet = |variance_deg: f64| Some(LocalJet { normal: [0.0, 0.0, -1.0], neighbours: 30, variance: variance_deg.to_radians().powi(2) as f32 });
-        let params = JetBlend { bias_factor: 3.0 };
+        let factor = 3.0;
         // a noise-free jet: the field's 10 degrees are all its own error, the jet is taken
-        let (angles, taken) = blended(|_| jet(0.0), params);
+        let (angles, taken) = blended(|_| jet(0.0), factor);
         assert!(angles.iter().all(|a| a.abs() < 1e-3) && taken == 100, "{angles:?}");
         // a jet whose error (3 x 6^2 = 108 square degrees) explains the 100 of disagreement
-        let (angles, taken) = blended(|_| jet(6.0), params);
+        let (angles, taken) = blended(|_| jet(6.0), factor);
         assert!(angles.iter().all(|a| (a - 10.0).abs() < 1e-3) && taken == 0, "{angles:?}");
         // 3 x 4^2 = 48 of the 100 square degrees are the jet's, 52 the field's: weight 0.52
         // for the jet; the unit mean of the two directions is then 4.80 degrees from the jet
         let (w, theta) = (0.52f64, 10f64.to_radians());
         let expected = ((1.0 - w) * theta.sin()).atan2(w + (1.0 - w) * theta.cos()).to_degrees();
-        let (angles, taken) = blended(|_| jet(4.0), params);
+        let (angles, taken) = blended(|_| jet(4.0), factor);
         assert!(angles.iter().all(|a| (a - expected).abs() < 1e-3) && taken == 100, "{expected}: {angles:?}");
         // a point without a jet keeps the field's direction
-        let (angles, taken) = blended(|i| if i == 5 { None } else { jet(0.0) }, params);
+        let (angles, taken) = blended(|i| if i == 5 { None } else { jet(0.0) }, factor);
         assert!((angles[5] - 10.0).abs() < 1e-3 && taken == 99, "{angles:?}");
     }
 
