@@ -45,7 +45,15 @@ paths:
                 file:
                   type: string
                   contentMediaType: application/octet-stream
-                  description: PLY (ascii or binary) or XYZ text; the file name's extension helps detection.
+                  description: >-
+                    PLY (ascii or binary), XYZ text, LAS or LAZ (coordinates kept in f64 as
+                    integer x scale + offset; the scanner's attributes become vertex
+                    properties), E57 (all scans merged in world coordinates by their poses,
+                    with a `scan` property; invalid points left out) or PCD (ascii, binary,
+                    binary_compressed; NaN points left out). The format is recognized by the
+                    content's signature first, then the file name's extension. A truncated
+                    or corrupt file is `422 malformed_cloud`, its detail naming the file and
+                    the line, byte or point record.
                 params:
                   type: string
                   contentMediaType: application/json

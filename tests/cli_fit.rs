@@ -67,14 +67,26 @@ fn fit_writes_every_result_in_input_coordinates() {
     assert!((mean - expected).abs() < 1e-6, "{mean} vs {expected}");
 }
 
+/// The scanner-format test files of lgsf-io (see `scripts/make_format_fixtures.py`).
+fn scanner_fixture(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../lgsf-io/tests/data/formats").join(name)
+}
+
 #[test]
 fn rejected_input_writes_nothing_and_says_why() {
     let dir = tempfile::tempdir().unwrap();
-    let cases: [(&str, &[u8], &str); 4] = [
+    let las = std::fs::read(scanner_fixture("georef.las")).unwrap();
+    let pcd = std::fs::read(scanner_fixture("open3d_binary.pcd")).unwrap();
+    let e57 = std::fs::read(scanner_fixture("two_scans.e57")).unwrap();
+    let cases: [(&str, &[u8], &str); 7] = [
         ("nan.xyz", b"0 0 0\n1 nan 0\n", "NaN"),
         ("few.xyz", b"0 0 0\n1 0 0\n0 1 0\n", "at least 32"),
         ("bad.dat", b"\x00\x01\x02", "unknown point-cloud format"),
         ("cut.ply", b"ply\nformat binary_little_endian 1.0\nelement vertex 100\nproperty float x\nproperty float y\nproperty float z\nend_header\n\x00\x00", "truncated"),
+        // Scanner formats name the point record or byte where the data stops.
+        ("cut.las", &las[..las.len() - 100], "cut.las: point record 297: truncated"),
+        ("cut.pcd", &pcd[..pcd.len() - 100], "cut.pcd: point record 246: truncated"),
+        ("cut.e57", &e57[..5000], "cut.e57: byte 5000: truncated"),
     ];
     for (name, body, expected) in cases {
         let input = dir.path().join(name);
@@ -88,6 +100,38 @@ fn rejected_input_writes_nothing_and_says_why() {
     }
     let result = lgsf().args(["fit", "x.ply", "-o", "y", "--max-iters", "3"]).output().unwrap();
     assert!(!result.status.success());
+}
+
+#[test]
+fn scanner_formats_fit_and_keep_georeferenced_coordinates_and_attributes() {
+    let dir = tempfile::tempdir().unwrap();
+    for file in ["georef.laz", "two_scans.e57", "open3d_binary.pcd"] {
+        let input = scanner_fixture(file);
+        let out = dir.path().join(file);
+        let status = lgsf()
+            .args(["fit", input.to_str().unwrap(), "-o", out.to_str().unwrap(), "--quiet", "--preset", "tiny"])
+            .args(["--max-iter", "30", "--tasks", "normals,denoise"])
+            .status()
+            .unwrap();
+        assert!(status.success(), "{file}");
+        let input = lgsf_io::read_point_cloud(&input).unwrap();
+        let normals = lgsf_io::read_point_cloud(&out.join("normals.ply")).unwrap();
+        // Every coordinate written back bit for bit (LAS: millions of metres at 1 mm).
+        assert_eq!((normals.positions == input.positions, normals.precision), (true, input.precision), "{file}");
+        for property in &input.extra {
+            let kept = normals.extra.iter().find(|p| p.name == property.name);
+            assert_eq!(kept, Some(property), "{file}: {} carried into normals.ply", property.name);
+        }
+        let denoised = lgsf_io::read_point_cloud(&out.join("denoised.ply")).unwrap();
+        assert_eq!((denoised.len(), denoised.precision), (input.len(), input.precision), "{file}");
+        // Denoised in input coordinates: a 30-step field moves points by a fraction of the
+        // cloud's size, never by the millions of metres of a lost offset.
+        let distance = |a: &[f64; 3], b: &[f64; 3]| (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f64>().sqrt();
+        let (lo, hi) = lgsf_geom::bounding_box(&input.positions).unwrap();
+        let diagonal = distance(&lo, &hi);
+        let mean_move = denoised.positions.iter().zip(&input.positions).map(|(a, b)| distance(a, b)).sum::<f64>() / input.len() as f64;
+        assert!(mean_move < 0.05 * diagonal, "{file}: denoised points moved {mean_move} on average, the diagonal is {diagonal}");
+    }
 }
 
 #[test]

@@ -5,6 +5,7 @@ mod common;
 
 use common::*;
 use serde_json::Value;
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 const MINUTE: Duration = Duration::from_secs(60);
@@ -207,6 +208,43 @@ fn invalid_uploads_are_rejected_before_queueing() {
     let response = client().get(server.url("/nope")).send().unwrap();
     assert_eq!(response.status(), 404);
     assert_eq!(response.headers()["content-type"], "application/problem+json");
+}
+
+#[test]
+fn scanner_formats_are_taken_by_content_and_broken_ones_are_422() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let server = TestServer::start(dir.path(), &[]);
+    let spec = Spec::load();
+    let fixture = |name: &str| std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("../lgsf-io/tests/data/formats").join(name)).unwrap();
+    // A LAZ capture under a name that says nothing: recognized by its content.
+    let laz = fixture("georef.laz");
+    let response = submit(&server, laz.clone(), "capture-0001", Some(&tiny(20, &["normals"])), &[]);
+    let (status, job) = spec.check_response("post", "/jobs", response);
+    assert_eq!(status, 202, "{job}");
+    let id = job["id"].as_str().unwrap();
+    wait_status(&server, id, "succeeded", Duration::from_secs(60));
+    let bytes = client().get(server.url(&format!("/jobs/{id}/results/normals.ply"))).send().unwrap().bytes().unwrap();
+    let normals = lgsf_io::parse_point_cloud(&bytes, lgsf_io::Format::Ply, "normals.ply").unwrap();
+    let input = lgsf_io::parse_point_cloud(&laz, lgsf_io::Format::Las, "georef.laz").unwrap();
+    assert!(normals.positions == input.positions, "georeferenced coordinates come back bit for bit");
+    assert!(normals.extra.iter().any(|p| p.name == "gps_time"), "the scanner's attributes are carried");
+    // Truncated or corrupt scanner files: 422 naming the place.
+    let las = fixture("georef.las");
+    let e57 = fixture("two_scans.e57");
+    let mut pcd = fixture("open3d_compressed.pcd");
+    let at = pcd.windows(23).position(|w| w == b"DATA binary_compressed\n").unwrap() + 27;
+    pcd[at..at + 4].copy_from_slice(&u32::MAX.to_le_bytes());
+    for (name, body, expected) in [
+        ("cut.las", las[..las.len() - 100].to_vec(), "cut.las: point record 297: truncated"),
+        ("cut.e57", e57[..5000].to_vec(), "cut.e57: byte 5000: truncated"),
+        ("bad.pcd", pcd, "bad.pcd: byte"),
+    ] {
+        let (status, body) = spec.check_response("post", "/jobs", submit(&server, body, name, None, &[]));
+        assert_eq!((status, body["code"].as_str()), (422, Some("malformed_cloud")), "{body}");
+        assert!(body["detail"].as_str().unwrap().starts_with(expected), "{body}");
+    }
+    assert_eq!(std::fs::read_dir(dir.path().join("staging")).unwrap().count(), 0, "rejected uploads removed");
 }
 
 #[test]

@@ -28,6 +28,8 @@ pub enum Location {
     Line(usize),
     /// A 0-based byte offset from the start of the file (binary PLY bodies).
     Byte(u64),
+    /// A 0-based point record (binary formats whose decoder reports records, not bytes).
+    Record(u64),
 }
 
 impl fmt::Display for Location {
@@ -37,6 +39,7 @@ impl fmt::Display for Location {
             Location::File => Ok(()),
             Location::Line(line) => write!(f, "line {line}: "),
             Location::Byte(byte) => write!(f, "byte {byte}: "),
+            Location::Record(record) => write!(f, "point record {record}: "),
         }
     }
 }
@@ -46,7 +49,7 @@ impl fmt::Display for Location {
 #[derive(Debug, thiserror::Error)]
 pub enum IoError {
     /// Neither the extension nor the first bytes identify a supported format.
-    #[error("{name}: unknown point-cloud format (expected .ply or .xyz/.txt/.pts)")]
+    #[error("{name}: unknown point-cloud format (expected PLY, XYZ text, LAS/LAZ, E57 or PCD)")]
     UnknownFormat {
         /// The file's display name.
         name: String,
@@ -122,6 +125,24 @@ impl IoError {
             error,
         }
     }
+}
+
+/// Runs a third-party decoder so that a panic inside it (a bug it has on some corrupt
+/// input) becomes a [`IoError::Malformed`] for the file instead of taking the caller down.
+/// Our own checks run before the decoder, so this is a last line of defence, not the
+/// validation.
+pub(crate) fn catch_decoder_panic<T>(
+    name: &str,
+    decode: impl FnOnce() -> Result<T, IoError>,
+) -> Result<T, IoError> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(decode)).unwrap_or_else(|panic| {
+        let what = panic
+            .downcast_ref::<&str>()
+            .map(|s| (*s).to_owned())
+            .or_else(|| panic.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "no message".to_owned());
+        Err(IoError::malformed(name, Location::File, format!("the decoder gave up on this file ({what})")))
+    })
 }
 
 /// The name used in messages for `path`: its file name, or the whole path when it has none.

@@ -478,9 +478,10 @@ fn format_detection() {
     for name in ["a.txt", "a.pts", "a.xyzn", "a.asc"] {
         assert_eq!(
             detect_format(name, b"ply\n").unwrap(),
-            Format::Xyz,
-            "extension wins"
+            Format::Ply,
+            "a signature in the content wins over the extension"
         );
+        assert_eq!(detect_format(name, b"").unwrap(), Format::Xyz);
     }
     assert_eq!(
         detect_format("upload", b"ply\r\nformat ascii 1.0\r\n").unwrap(),
@@ -513,7 +514,7 @@ fn format_detection() {
         assert_eq!(err.kind(), ErrorKind::UnknownFormat);
         assert_eq!(
             err.to_string(),
-            "scan.dat: unknown point-cloud format (expected .ply or .xyz/.txt/.pts)"
+            "scan.dat: unknown point-cloud format (expected PLY, XYZ text, LAS/LAZ, E57 or PCD)"
         );
     }
 }
