@@ -59,7 +59,11 @@ paths:
                   contentMediaType: application/json
                   description: |
                     JSON object: `preset` (paper, default, fast, tiny), `tasks` (normals,
-                    denoise, mesh) and any FitConfig field as an override. `threads` is set
+                    denoise, mesh) and any FitConfig field as an override, e.g. `viewpoint`
+                    ([x, y, z]: where the scanner stood, in the cloud's coordinates; every
+                    normal is turned to face it, for single captures of open surfaces;
+                    without it, E57 scan poses and a PCD VIEWPOINT do the same unless
+                    `orient_to_sensors` is false). `threads` is set
                     by the server (`--threads-per-job`). `init_from` (a job id) starts the
                     fit from that succeeded job's field (its `field.safetensors`, copied
                     when this job is accepted): for another capture of the same part in the
@@ -215,8 +219,13 @@ paths:
         normals.ply is the input cloud (binary PLY, input order and coordinates, every input
         vertex property) with outward unit normals nx ny nz and a float vertex property
         confidence in [0, 1]: the agreement of the cloud's visibility with each normal's sign
-        (0.5 no evidence, towards 1 confirmed, towards 0 contradicted). summary.json records
-        orientation_inverted (the whole cloud was turned outward), orientation_flipped
+        (0.5 no evidence, towards 1 confirmed, towards 0 contradicted), and with
+        outlier_removal (every preset but paper) a uchar vertex property outlier, 1 for the
+        points left out of the fit as outliers (they keep the field's normal, confidence
+        0.5, and are left out of denoised.ply). With a viewpoint or sensor positions,
+        confidence is 0.5 + 0.5 |cos| of the angle between the normal and the line of
+        sight. summary.json records outlier_points, orientation_source (field, viewpoint
+        or sensors: what gave the signs), orientation_inverted (the whole cloud was turned outward), orientation_flipped
         (normals the visibility check flipped), mean_confidence, local_fit_points (normals
         whose direction came from a local plane fit rather than the field), jet_points
         (normals whose final direction is their adaptive jet's, or more than half of it

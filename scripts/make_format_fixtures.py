@@ -15,7 +15,8 @@ coordinates as float64 and the attributes that lgsf carries into normals.ply. Th
 - `open3d_ascii.pcd`, `open3d_binary.pcd`, `open3d_compressed.pcd` (Open3D, PCL's
   layout): positions, normals and packed `rgb`;
 - `organized.pcd` (written here byte by byte as PCL does for an organized cloud): float
-  positions, `intensity`, and NaN positions for pixels without a return.
+  positions, `intensity`, NaN positions for pixels without a return, and the sensor's
+  position as its `VIEWPOINT`.
 
 The script is deterministic (fixed seed); rerunning it rewrites the same content, except the
 GUIDs pye57 draws for the E57 file.
@@ -178,7 +179,7 @@ def write_organized(out, rng, expected):
     header = (
         "# .PCD v0.7 - Point Cloud Data file format\n"
         "VERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\n"
-        f"WIDTH {width}\nHEIGHT {height}\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS {n}\nDATA binary\n"
+        f"WIDTH {width}\nHEIGHT {height}\nVIEWPOINT 0.5 -1 0 1 0 0 0\nPOINTS {n}\nDATA binary\n"
     )
     with open(os.path.join(out, "organized.pcd"), "wb") as f:
         f.write(header.encode())
@@ -190,6 +191,7 @@ def write_organized(out, rng, expected):
         "points": int(keep.sum()),
         "positions": pts[keep].astype(np.float64).tolist(),
         "properties": {"intensity": inten[keep].astype(np.float64).tolist()},
+        "sensors": [[0.5, -1.0, 0.0]],
     }
 
 

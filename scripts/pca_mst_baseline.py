@@ -7,7 +7,11 @@
 For every cloud: estimate_normals(KDTreeSearchParamKNN(knn)), then
 orient_normals_consistent_tangent_plane(mst); RMSE in degrees over all points, unoriented
 arccos|n.g| and oriented arccos(n.g) with the whole-shape flip rule (flip when fewer than 50%
-of points are within 90 degrees), and the share of points within 90 degrees after that rule. Prints one JSON line per cloud, then the mean per variant.
+of points are within 90 degrees), and the share of points within 90 degrees after that rule.
+With --towards-viewpoint the normals are turned toward NAME.viewpoint (the sensor of a
+partial scan, scripts/make_partial_scans.py) with orient_normals_towards_camera_location.
+Points whose ground-truth normal is zero (outliers added by scripts/add_outliers.py) are not
+scored. Prints one JSON line per cloud, then the mean per variant.
 """
 import argparse
 import json
@@ -44,6 +48,8 @@ def main():
     ap.add_argument("--list", required=True)
     ap.add_argument("--knn", type=int, default=30)
     ap.add_argument("--mst", type=int, default=10)
+    ap.add_argument("--towards-viewpoint", action="store_true",
+                    help="orient toward NAME.viewpoint (orient_normals_towards_camera_location) instead of the MST")
     args = ap.parse_args()
     names = [n.strip() for n in open(args.list) if n.strip()]
     per = {}
@@ -53,9 +59,14 @@ def main():
         t0 = time.time()
         pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
         pcd.estimate_normals(o3d.geometry.KDTreeSearchParamKNN(args.knn))
-        pcd.orient_normals_consistent_tangent_plane(args.mst)
+        if args.towards_viewpoint:
+            pcd.orient_normals_towards_camera_location(np.loadtxt(f"{args.data}/{name}.viewpoint"))
+        else:
+            pcd.orient_normals_consistent_tangent_plane(args.mst)
         secs = time.time() - t0
-        u, o, within = rmse(np.asarray(pcd.normals), gt)
+        # A zero ground-truth normal marks an outlier (scripts/add_outliers.py): not scored.
+        scored = np.any(gt != 0, axis=1)
+        u, o, within = rmse(np.asarray(pcd.normals)[scored], gt[scored])
         print(json.dumps({"name": name, "variant": variant(name), "rmse_unoriented": u, "rmse_oriented": o,
                           "within_90": within, "seconds": secs}), flush=True)
         per.setdefault(variant(name), []).append((u, o, within))

@@ -38,7 +38,8 @@ fn fit_writes_every_result_in_input_coordinates() {
     assert!(status.success());
     let normals = lgsf_io::read_point_cloud(&out.join("normals.ply")).unwrap();
     assert_eq!(normals.len(), 1500);
-    assert_eq!(normals.extra.len(), 2, "the color property is kept, the confidence added");
+    assert_eq!(normals.extra.len(), 3, "the color property is kept, the confidence and the outlier marks added");
+    assert_eq!(normals.extra[2].values, lgsf_io::PropertyValues::U8(vec![0; 1500]), "a sphere without outliers");
     assert_eq!(normals.extra[0].name, "red");
     let lgsf_io::PropertyValues::F32(confidence) = &normals.extra[1].values else { panic!("confidence is a float property") };
     assert_eq!((normals.extra[1].name.as_str(), confidence.len()), ("confidence", 1500));
@@ -56,7 +57,7 @@ fn fit_writes_every_result_in_input_coordinates() {
     assert!((radius - 1.005).abs() < 0.03, "mesh mean radius {radius}");
     assert!(out.join("mesh.obj").exists());
     let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    assert_eq!(summary["input_points"], 1500);
+    assert_eq!((&summary["input_points"], &summary["outlier_points"]), (&1500.into(), &0.into()));
     assert_eq!(summary["config"]["max_iter"], 150);
     assert!(summary["stage_seconds"].as_array().unwrap().len() >= 4);
     assert_eq!(summary["orientation_flipped"], 0, "the tiny preset only rates the signs of an outward sphere");
@@ -121,6 +122,16 @@ fn scanner_formats_fit_and_keep_georeferenced_coordinates_and_attributes() {
         for property in &input.extra {
             let kept = normals.extra.iter().find(|p| p.name == property.name);
             assert_eq!(kept, Some(property), "{file}: {} carried into normals.ply", property.name);
+        }
+        // E57 scans carry their sensors' positions: each normal faces the one that saw it.
+        let summary: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+        let source = if file.ends_with(".e57") { "sensors" } else { "field" };
+        assert_eq!(summary["orientation_source"], source, "{file}");
+        if let Some(sensors) = &input.sensors {
+            for (i, (p, n)) in normals.positions.iter().zip(normals.normals.as_ref().unwrap()).enumerate() {
+                let v = sensors.origin_of(i);
+                assert!((0..3).map(|k| (v[k] - p[k]) * f64::from(n[k])).sum::<f64>() >= 0.0, "{file}: normal {i} faces away from its sensor");
+            }
         }
         let denoised = lgsf_io::read_point_cloud(&out.join("denoised.ply")).unwrap();
         assert_eq!((denoised.len(), denoised.precision), (input.len(), input.precision), "{file}");
@@ -264,4 +275,17 @@ fn meta_train_learns_an_init_that_a_fit_starts_from() {
         .unwrap();
     assert!(!eval.status.success());
     assert!(String::from_utf8_lossy(&eval.stderr).contains("not a learned initialization"), "{}", String::from_utf8_lossy(&eval.stderr));
+}
+
+#[test]
+fn bench_scale_prints_every_stage_for_every_size() {
+    let out = lgsf().args(["bench", "scale", "--points", "1500,3000", "--preset", "tiny", "--max-iter", "5", "--threads", "2"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let table = String::from_utf8_lossy(&out.stdout);
+    assert!(table.contains("| points | parse | sampling | fitting | inference | denoising | meshing | write | total s | peak MiB |"), "{table}");
+    for n in ["1500", "3000"] {
+        let row = table.lines().find(|l| l.starts_with(&format!("| {n} |"))).unwrap_or_else(|| panic!("no row for {n}: {table}"));
+        // every stage ran and has seconds and a peak
+        assert_eq!(row.matches(" (").count(), 7, "{row}");
+    }
 }

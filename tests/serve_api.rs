@@ -248,6 +248,33 @@ fn scanner_formats_are_taken_by_content_and_broken_ones_are_422() {
 }
 
 #[test]
+fn outliers_are_marked_and_a_viewpoint_orients_through_the_api() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let server = TestServer::start(dir.path(), &[]);
+    let ply = String::from_utf8(sphere_ply(1500, 11)).unwrap();
+    let mut xyz: String = ply.split("end_header\n").nth(1).unwrap().to_owned();
+    for i in 0..5 {
+        xyz.push_str(&format!("{} 40 0\n", 40 + 10 * i));
+    }
+    let params = serde_json::json!({"preset": "tiny", "max_iter": 20, "tasks": ["normals"], "viewpoint": [0.0, 0.0, 10.0]}).to_string();
+    let job = submit_ok_named(&server, xyz.into_bytes(), "capture.xyz", &params);
+    let id = job["id"].as_str().unwrap();
+    wait_status(&server, id, "succeeded", Duration::from_secs(60));
+    let summary: Value = client().get(server.url(&format!("/jobs/{id}/results/summary.json"))).send().unwrap().json().unwrap();
+    assert_eq!(summary["orientation_source"], "viewpoint", "{summary}");
+    assert!(summary["outlier_points"].as_u64().unwrap() >= 5, "{summary}");
+    let bytes = client().get(server.url(&format!("/jobs/{id}/results/normals.ply"))).send().unwrap().bytes().unwrap();
+    let normals = lgsf_io::parse_point_cloud(&bytes, lgsf_io::Format::Ply, "normals.ply").unwrap();
+    let outlier = normals.extra.iter().find(|p| p.name == "outlier").expect("the outlier marks");
+    assert!((1500..1505).all(|i| outlier.values.get_f64(i) == Some(1.0)), "the flying points are marked");
+    for (p, n) in normals.positions.iter().zip(normals.normals.as_ref().unwrap()) {
+        let toward = (0.0 - p[0]) * f64::from(n[0]) + (0.0 - p[1]) * f64::from(n[1]) + (10.0 - p[2]) * f64::from(n[2]);
+        assert!(toward >= 0.0, "a normal at {p:?} faces away from the sensor");
+    }
+}
+
+#[test]
 fn full_queue_is_503_and_unfinished_results_are_409() {
     let _serial = serial();
     let dir = tempfile::tempdir().unwrap();

@@ -176,7 +176,12 @@ pub fn submit(
 
 /// Submits and expects 202; returns the job.
 pub fn submit_ok(server: &TestServer, file: Vec<u8>, params: &str) -> Value {
-    let response = submit(server, file, "scan.ply", Some(params), &[]);
+    submit_ok_named(server, file, "scan.ply", params)
+}
+
+/// [`submit_ok`] with the upload's file name.
+pub fn submit_ok_named(server: &TestServer, file: Vec<u8>, name: &str, params: &str) -> Value {
+    let response = submit(server, file, name, Some(params), &[]);
     let status = response.status();
     let body: Value = response.json().unwrap();
     assert_eq!(status, 202, "{body}");

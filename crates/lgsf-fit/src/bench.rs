@@ -1,4 +1,5 @@
-//! Timing of one training step on synthetic data, for `lgsf bench step`.
+//! Timing of one training step on synthetic data, for `lgsf bench step`, and the synthetic
+//! clouds of `lgsf bench scale`.
 
 use crate::train::{learning_rate, Trainer, TrainingSet};
 use crate::{FitConfig, Preset};
@@ -64,4 +65,27 @@ pub fn time_step(hidden: usize, width: usize, queries: usize, points: usize, ste
             gflop: (12.0 * differentiated as f64 + 4.0 * queries as f64) * macs / 1e9,
         }
     })
+}
+
+/// `n` points of a torus (major radius 3, minor 1, about the origin), area-uniform, with
+/// Gaussian noise of 0.2% of its size and a `u16` intensity per point: a stand-in for a
+/// scan of any size, for timing the stages that grow with the points.
+pub fn synthetic_scan(n: usize, seed: u64) -> lgsf_io::PointCloud {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (big, small) = (3.0f64, 1.0f64);
+    let mut positions = Vec::with_capacity(n);
+    while positions.len() < n {
+        let (u, v): (f64, f64) = (rng.gen_range(0.0..std::f64::consts::TAU), rng.gen_range(0.0..std::f64::consts::TAU));
+        // rejection for area-uniform sampling: density proportional to big + small cos v
+        if rng.gen_range(0.0..big + small) > big + small * v.cos() {
+            continue;
+        }
+        let noise: [f64; 3] = std::array::from_fn(|_| 0.016 * (rng.gen::<f64>() + rng.gen::<f64>() + rng.gen::<f64>() - 1.5));
+        positions.push([(big + small * v.cos()) * u.cos() + noise[0], (big + small * v.cos()) * u.sin() + noise[1], small * v.sin() + noise[2]]);
+    }
+    let intensity = (0..n).map(|i| (i % 65_536) as u16).collect();
+    lgsf_io::PointCloud {
+        extra: vec![lgsf_io::VertexProperty { name: "intensity".into(), values: lgsf_io::PropertyValues::U16(intensity) }],
+        ..lgsf_io::PointCloud::from_positions(positions)
+    }
 }

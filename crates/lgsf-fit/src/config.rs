@@ -126,6 +126,21 @@ pub struct FitConfig {
     pub knn_k: usize,
     /// Clouds larger than this are subsampled for fitting (paper: 300,000).
     pub max_fit_points: usize,
+    /// Leave the cloud's outliers (`lgsf_geom::find_outliers`: points far from everything,
+    /// a few spacings off the sheet their neighbours sample, or off their neighbours' plane
+    /// by more than its noise) out of the fit, the
+    /// normalization, the orientation and `denoised.ply`; they still get the field's normal
+    /// and are marked by the `outlier` property of `normals.ply` (BENCHMARKS.md, "Outliers").
+    pub outlier_removal: bool,
+    /// Nearest points whose mean distance is a point's isolation in `outlier_removal` (4 to 64).
+    pub outlier_neighbours: usize,
+    /// Isolation, in medians of the cloud's, above which a point is an outlier (2 to 100).
+    pub outlier_global_ratio: f64,
+    /// Isolation, in medians of its neighbours', above which a point is an outlier (1.5 to 100).
+    pub outlier_local_ratio: f64,
+    /// Distance from the plane of its `2 * outlier_neighbours` nearest, in their RMS
+    /// distances from it, above which a point is an outlier (2 to 100).
+    pub outlier_plane_ratio: f64,
     /// Queries q drawn per step (paper: 5,000).
     pub queries_per_step: usize,
     /// Raw points p drawn per step (paper: 2,500).
@@ -271,6 +286,13 @@ pub struct FitConfig {
     /// Off for noisy clouds in every preset (`noisy_orient_globally`): there the points no
     /// view decides keep the field's sign.
     pub orient_globally: bool,
+    /// Where the scanner stood, in the input's coordinates: every normal is turned to face
+    /// it (`n . (viewpoint - p) >= 0`) instead of taking the visibility check's sign. For a
+    /// single capture, an open surface whose sides the field alone cannot tell.
+    pub viewpoint: Option<[f64; 3]>,
+    /// Without a `viewpoint`, turn every normal to face the sensor that recorded it when the
+    /// file says where its sensors stood (E57 scan poses, a PCD `VIEWPOINT`).
+    pub orient_to_sensors: bool,
     /// View directions of the visibility check (8 to 1024).
     pub orientation_views: usize,
     /// Pooled evidence ratio (0 to 1) past which a normal is flipped.
@@ -310,6 +332,11 @@ impl FitConfig {
             query_pool: 1_000_000,
             knn_k: 8,
             max_fit_points: 300_000,
+            outlier_removal: false,
+            outlier_neighbours: 8,
+            outlier_global_ratio: 4.0,
+            outlier_local_ratio: 2.5,
+            outlier_plane_ratio: 6.0,
             queries_per_step: 5_000,
             points_per_step: 2_500,
             sd_projected_weight: 10.0,
@@ -360,6 +387,8 @@ impl FitConfig {
             local_fit_max_variation: 0.005,
             local_fit_min_disagreement_deg: 15.0,
             orient_globally: false,
+            viewpoint: None,
+            orient_to_sensors: false,
             orientation_views: 64,
             orientation_threshold: 0.3,
             mesh_resolution: 256,
@@ -379,7 +408,10 @@ impl FitConfig {
         // noisy one keeps its field's sign where no view decides, as the views of a noisy
         // thin part can outvote a field that is right on its hidden half (BENCHMARKS.md,
         // "Noisy thin parts: votes pooled on each side of the zero set").
-        let ours = Self { init_radius: 0.9, orient_globally: true, ..paper.clone() };
+        // Every preset but the paper's also leaves outliers out of the fit (BENCHMARKS.md,
+        // "Outliers"; the paper suggests removing them first) and turns normals toward the
+        // sensors a file names.
+        let ours = Self { init_radius: 0.9, orient_globally: true, outlier_removal: true, orient_to_sensors: true, ..paper.clone() };
         // Eight layers of width 128 (the paper's depth and skip, half its width): at equal CPU
         // time they beat 4x256 on clean and variable-density clouds (BENCHMARKS.md, "Depth
         // against width").
@@ -601,6 +633,16 @@ impl FitConfig {
         if !local_ok {
             return fail("local_fit_neighbours must be in 4..=64, local_fit_max_variation in [0, 1/3], local_fit_min_disagreement_deg in [0, 90], and jet_noise_factor and jet_bias_factor in [1, 100]");
         }
+        let outliers_ok = (4..=64).contains(&self.outlier_neighbours)
+            && (2.0..=100.0).contains(&self.outlier_global_ratio)
+            && (1.5..=100.0).contains(&self.outlier_local_ratio)
+            && (2.0..=100.0).contains(&self.outlier_plane_ratio);
+        if !outliers_ok {
+            return fail("outlier_neighbours must be in 4..=64, outlier_global_ratio and outlier_plane_ratio in [2, 100] and outlier_local_ratio in [1.5, 100]");
+        }
+        if self.viewpoint.is_some_and(|v| !v.iter().all(|c| c.is_finite())) {
+            return fail("viewpoint must be three finite coordinates");
+        }
         if self.progress_every < 1 {
             return fail("progress_every must be at least 1");
         }
@@ -766,6 +808,28 @@ mod tests {
         assert!(!c.adapted_to_noise(1.0).jet_directions, "noisy clouds keep the field's directions");
         for factor in [0.5, 101.0] {
             assert!(FitConfig::from_params(&serde_json::json!({"jet_bias_factor": factor})).is_err());
+        }
+    }
+
+    #[test]
+    fn every_preset_but_the_papers_leaves_outliers_out() {
+        assert!(!FitConfig::paper().outlier_removal);
+        for preset in [Preset::Default, Preset::Fast, Preset::Tiny] {
+            let c = FitConfig::preset(preset);
+            assert_eq!((c.outlier_removal, c.outlier_neighbours, c.outlier_global_ratio, c.outlier_local_ratio, c.outlier_plane_ratio), (true, 8, 4.0, 2.5, 6.0));
+        }
+        for bad in [serde_json::json!({"outlier_neighbours": 2}), serde_json::json!({"outlier_global_ratio": 1.0}), serde_json::json!({"outlier_local_ratio": 1.0}), serde_json::json!({"outlier_plane_ratio": 1.0})] {
+            assert!(FitConfig::from_params(&bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn a_viewpoint_is_three_finite_coordinates() {
+        let c = FitConfig::from_params(&serde_json::json!({"viewpoint": [1.0, -2.5, 1e6]})).unwrap();
+        assert_eq!((c.viewpoint, c.orient_to_sensors), (Some([1.0, -2.5, 1e6]), true));
+        assert!(!FitConfig::paper().orient_to_sensors);
+        for bad in [serde_json::json!({"viewpoint": [1.0, 2.0]}), serde_json::json!({"viewpoint": "here"})] {
+            assert!(FitConfig::from_params(&bad).is_err(), "{bad}");
         }
     }
 

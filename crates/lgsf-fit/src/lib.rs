@@ -68,7 +68,11 @@ pub struct FitOutput {
     /// Confidence in the sign of each normal, in [0, 1] (0.5: no evidence either way; see
     /// `FitConfig::orient_by_visibility`), one per input point.
     pub confidence: Vec<f32>,
-    /// The input cloud projected onto the fitted surface, with normals (task `denoise`).
+    /// Which input points were outliers, left out of the fit (`FitConfig::outlier_removal`),
+    /// one per input point.
+    pub outliers: Vec<bool>,
+    /// The input cloud without its outliers, projected onto the fitted surface, with normals
+    /// (task `denoise`).
     pub denoised: Option<PointCloud>,
     /// The zero level set (task `mesh`).
     pub mesh: Option<TriangleMesh>,
@@ -84,6 +88,8 @@ pub struct FitOutput {
 pub struct FitSummary {
     /// Input points.
     pub input_points: usize,
+    /// Input points left out of the fit as outliers (`FitConfig::outlier_removal`).
+    pub outlier_points: usize,
     /// Points used for fitting (after subsampling).
     pub fit_points: usize,
     /// Size of the query set Q.
@@ -93,6 +99,9 @@ pub struct FitSummary {
     pub noise_ratio: f64,
     /// Whether the noisy profile was applied (`FitConfig::noise_adaptive`).
     pub noisy_profile: bool,
+    /// What gave the normals' signs: the field with the visibility check, a `viewpoint`, or
+    /// the sensor positions the file holds.
+    pub orientation_source: OrientationSource,
     /// Whether the visibility check turned the whole cloud outward (`FitConfig::orient_globally`).
     pub orientation_inverted: bool,
     /// Normals whose sign the visibility check flipped in the end (`FitConfig::orient_globally`,
@@ -120,6 +129,19 @@ pub struct FitSummary {
     pub stage_seconds: Vec<(Stage, f64)>,
     /// Loss terms averaged over the last steps of the final round.
     pub final_loss: LossTerms,
+}
+
+/// What gave a fit's normals their signs (`summary.json`'s `orientation_source`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OrientationSource {
+    /// The field's sign, checked against the cloud's visibility.
+    Field,
+    /// `FitConfig::viewpoint`: every normal faces it.
+    Viewpoint,
+    /// The sensor positions of the file (`FitConfig::orient_to_sensors`): every normal
+    /// faces the sensor that recorded its point.
+    Sensors,
 }
 
 /// One round of training: the steps it ran, its cap, why it ended and its convergence checks.
@@ -193,6 +215,11 @@ pub fn fit_from(
 /// property of that name is replaced).
 pub const CONFIDENCE_PROPERTY: &str = "confidence";
 
+/// Name of the `normals.ply` vertex property (`uchar`, 1 for an outlier) that holds
+/// [`FitOutput::outliers`] when `FitConfig::outlier_removal` is on (an input property of
+/// that name is replaced).
+pub const OUTLIER_PROPERTY: &str = "outlier";
+
 /// One file a fit wrote into its output directory.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct Artifact {
@@ -203,7 +230,8 @@ pub struct Artifact {
 }
 
 /// Writes the results of a fit into `dir` (created if missing): `normals.ply` (the input
-/// cloud with its other properties, the fitted normals and their `confidence`),
+/// cloud with its other properties, the fitted normals, their `confidence` and, with
+/// outlier removal, `outlier`),
 /// `denoised.ply`, `mesh.ply` (+ `mesh.obj` when `config.mesh_obj`) for the requested tasks,
 /// `field.safetensors` (the fitted field; its metadata names `source`, e.g. the input file or
 /// the job, this build and the steps run) and `summary.json`.
@@ -226,11 +254,17 @@ pub fn write_artifacts(
     if config.wants(Task::Normals) {
         let mut with_normals = input.clone();
         with_normals.normals = Some(output.normals.clone());
-        with_normals.extra.retain(|p| p.name != CONFIDENCE_PROPERTY);
+        with_normals.extra.retain(|p| p.name != CONFIDENCE_PROPERTY && !(config.outlier_removal && p.name == OUTLIER_PROPERTY));
         with_normals.extra.push(lgsf_io::VertexProperty {
             name: CONFIDENCE_PROPERTY.to_owned(),
             values: lgsf_io::PropertyValues::F32(output.confidence.clone()),
         });
+        if config.outlier_removal {
+            with_normals.extra.push(lgsf_io::VertexProperty {
+                name: OUTLIER_PROPERTY.to_owned(),
+                values: lgsf_io::PropertyValues::U8(output.outliers.iter().map(|&o| u8::from(o)).collect()),
+            });
+        }
         write("normals.ply", &|w| lgsf_io::write_point_cloud_ply(w, &with_normals, lgsf_io::PlyEncoding::BinaryLittleEndian))?;
     }
     if let Some(denoised) = &output.denoised {

@@ -359,6 +359,30 @@ fn median(values: &mut [f32]) -> f32 {
     *values.select_nth_unstable_by(mid, f32::total_cmp).1
 }
 
+/// Turns each of the unit `normals` of `points` to face its viewpoint (`n . (v - p) >= 0`;
+/// `viewpoints` holds one per point), as a scan's normals face the sensor that saw them.
+/// The confidence in a sign is 0.5 + 0.5 |cos| of the angle between the normal and the line
+/// of sight: certain head-on, no evidence at grazing incidence.
+pub(crate) fn face_viewpoints(points: &[[f32; 3]], normals: &mut [[f32; 3]], viewpoints: &[[f32; 3]]) -> OrientationCheck {
+    let mut flipped = 0;
+    let confidence = points
+        .iter()
+        .zip(normals.iter_mut())
+        .zip(viewpoints)
+        .map(|((p, n), v)| {
+            let sight = [v[0] - p[0], v[1] - p[1], v[2] - p[2]];
+            let length = dot(sight, sight).sqrt();
+            let cos = if length > 0.0 { dot(*n, sight) / length } else { 0.0 };
+            if cos < 0.0 {
+                *n = n.map(|c| -c);
+                flipped += 1;
+            }
+            0.5 + 0.5 * cos.abs().min(1.0)
+        })
+        .collect();
+    OrientationCheck { confidence, inverted: false, flipped }
+}
+
 /// The dot product of two vectors.
 pub(crate) fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
@@ -366,6 +390,28 @@ pub(crate) fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn normals_face_their_viewpoints_with_the_cosine_as_confidence() {
+        let points = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 2.0]];
+        let h = 0.5f32.sqrt();
+        let mut normals = [[0.0, 0.0, 1.0], [0.0, 0.0, -1.0], [h, 0.0, -h], [1.0, 0.0, 0.0]];
+        // The first three see a sensor above the plane, the last one its own at (0, 0, 3).
+        let viewpoints = [[0.0, 0.0, 5.0], [1.0, 0.0, 5.0], [5.0, 1.0, 5.0], [0.0, 0.0, 3.0]];
+        let check = face_viewpoints(&points, &mut normals, &viewpoints);
+        assert_eq!(normals, [[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [h, 0.0, -h], [1.0, 0.0, 0.0]]);
+        // Point 2 sees the sensor along (5, 0, 5)/|..|: its normal is at 90 degrees to that
+        // line, so no sign evidence; point 3 looks along +z, perpendicular to its normal.
+        assert_eq!((check.flipped, check.inverted), (1, false));
+        let expected = [1.0, 1.0, 0.5, 0.5];
+        for (c, e) in check.confidence.iter().zip(expected) {
+            assert!((c - e).abs() < 1e-6, "{:?}", check.confidence);
+        }
+        let mut tilted = [[0.0, h, h]];
+        let check = face_viewpoints(&[[0.0, 0.0, 0.0]], &mut tilted, &[[0.0, 0.0, 1.0]]);
+        assert!((check.confidence[0] - (0.5 + 0.5 * h)).abs() < 1e-6, "45 degrees: {:?}", check.confidence);
+    }
+
     use super::*;
     use lgsf_geom::sphere_directions;
 

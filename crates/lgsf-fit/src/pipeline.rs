@@ -5,10 +5,10 @@ use crate::convergence::{ConvergenceParams, ConvergenceWatch, StopReason, Traini
 use crate::inference::{aggregate_normals, project_points, sample_field, Aggregation, FieldSample, EVAL_CHUNK};
 use crate::local_directions::{blend_jets, take_jets, take_resolved_planes, LocalFitParams};
 use crate::network::{Mlp, Workspace};
-use crate::orientation::{check_orientation, OrientationCheck, OrientationParams, PointContext};
+use crate::orientation::{check_orientation, face_viewpoints, OrientationCheck, OrientationParams, PointContext};
 use crate::train::{Schedule, Trainer, TrainingSet};
-use crate::{CancelToken, FitConfig, Init, FitError, FitOutput, FitSummary, LossTerms, Progress, ProgressFn, SignEvidence, Stage, StoredField, Task, TrainingRound};
-use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, adaptive_jets, local_planes, noise_ratio, GridSpec, Normalization, PointIndex, QuerySampling, NOISE_NEIGHBOURS, NOISE_SAMPLES};
+use crate::{CancelToken, FitConfig, Init, FitError, FitOutput, FitSummary, LossTerms, OrientationSource, Progress, ProgressFn, SignEvidence, Stage, StoredField, Task, TrainingRound};
+use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, adaptive_jets, find_outliers, local_planes, noise_ratio, GridSpec, Normalization, OutlierRule, PointIndex, QuerySampling, NOISE_NEIGHBOURS, NOISE_SAMPLES};
 use lgsf_io::{PointCloud, TriangleMesh};
 use rand::seq::index::sample;
 use rand::SeedableRng;
@@ -72,6 +72,9 @@ fn check(cancel: &CancelToken) -> Result<(), FitError> {
 pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredField>, progress: ProgressFn<'_>, cancel: &CancelToken) -> Result<FitOutput, FitError> {
     let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
     let mut stages = Stages { progress, seconds: Vec::new(), stop: None };
+    let all = cloud;
+    let outliers = stages.run(Stage::Sampling, |_| Ok(outliers_of(all, config)))?;
+    let cloud = &all.select(&outliers.iter().map(|&o| !o).collect::<Vec<_>>());
     let own = Normalization::from_points(&cloud.positions);
     let init = init.or_else(|| (config.init == Init::Meta).then(crate::meta::shipped_init));
     let (norm, warm) = match init {
@@ -80,6 +83,14 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
     };
     let init = init.map(|f| &f.net);
     let unit = norm.apply_all(&cloud.positions);
+    let (orientation_source, viewpoints) = match viewpoints_of(all, config) {
+        Some((source, all_views)) => (source, Some(all_views.iter().map(|&v| norm.to_unit(v)).collect::<Vec<_>>())),
+        None => (OrientationSource::Field, None),
+    };
+    let split = |of_all: &[[f32; 3]], want_outliers: bool| -> Vec<[f32; 3]> {
+        of_all.iter().zip(&outliers).filter(|(_, &o)| o == want_outliers).map(|(v, _)| *v).collect()
+    };
+    let inlier_views = viewpoints.as_ref().map(|v| split(v, false));
     let input = FitInput::new(&unit, config, &mut stages, &mut rng)?;
     // measured on the points the field is fitted to, so at the spacing the fit sees
     let noise_ratio = noise_ratio(&input.points, &input.index, NOISE_NEIGHBOURS, NOISE_SAMPLES);
@@ -95,17 +106,35 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
     let (own, inward, oriented) = stages.run(Stage::Inference, |st| {
         st.report(Stage::Inference, 0, 1, None);
         let (own, inward) = infer(&field, &unit, config);
-        let oriented = oriented_outward(&unit, &inward, &own.f, config);
+        let oriented = oriented_outward(&unit, &inward, &own.f, inlier_views.as_deref(), config);
         st.report(Stage::Inference, 1, 1, None);
         Ok((own, inward, oriented))
     })?;
-    let Oriented { normals, check: orientation, local_fit_points, jet_points } = oriented;
+    let Oriented { normals: inlier_normals, check: orientation, local_fit_points, jet_points } = oriented;
+    // Outliers take the field's normal at their place, turned as the cloud was (or to face
+    // their viewpoint), and no evidence for its sign.
+    let (normals, confidence) = stages.run(Stage::Inference, |_| {
+        let away: Vec<[f32; 3]> = all.positions.iter().zip(&outliers).filter(|(_, &o)| o).map(|(p, _)| norm.to_unit(*p)).collect();
+        let sign = if orientation.inverted { 1.0 } else { -1.0 };
+        let mut away_normals: Vec<[f32; 3]> = if away.is_empty() { Vec::new() } else { infer(&field, &away, config).1.into_iter().map(|n| n.map(|v| sign * v)).collect() };
+        if let Some(views) = &viewpoints {
+            face_viewpoints(&away, &mut away_normals, &split(views, true));
+        }
+        let mut away_normals = away_normals.into_iter();
+        let mut inlier_normals = inlier_normals.iter().copied();
+        let mut inlier_confidence = orientation.confidence.iter().copied();
+        Ok(outliers
+            .iter()
+            .map(|&o| if o { (away_normals.next().expect("one per outlier"), 0.5) } else { (inlier_normals.next().expect("one per inlier"), inlier_confidence.next().expect("one per inlier")) })
+            .unzip::<_, _, Vec<[f32; 3]>, Vec<f32>>())
+    })?;
+    let normals_of_inliers = &inlier_normals;
     check(cancel)?;
 
     let denoised = if config.wants(Task::Denoise) {
         let rounds = config.denoise_rounds as u64 + 1;
         let mut points = project_points(&unit, &own.f, &inward);
-        let mut current_normals = normals.clone();
+        let mut current_normals = normals_of_inliers.clone();
         stages.report(Stage::Denoising, 1, rounds, None);
         for round in 1..rounds {
             let input = FitInput::new(&points, config, &mut stages, &mut rng)?;
@@ -113,7 +142,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
             training.push(refit.round.clone());
             let (sample, n_in) = stages.run(Stage::Inference, |_| Ok(infer(&refit, &points, config)))?;
             points = project_points(&points, &sample.f, &n_in);
-            current_normals = stages.run(Stage::Inference, |_| Ok(oriented_outward(&points, &n_in, &sample.f, config).normals))?;
+            current_normals = stages.run(Stage::Inference, |_| Ok(oriented_outward(&points, &n_in, &sample.f, inlier_views.as_deref(), config).normals))?;
             stages.report(Stage::Denoising, round + 1, rounds, None);
         }
         let mut out = cloud.clone();
@@ -136,20 +165,23 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
         None
     };
 
-    let mean_confidence = orientation.confidence.iter().map(|&c| f64::from(c)).sum::<f64>() / orientation.confidence.len().max(1) as f64;
+    let mean_confidence = confidence.iter().map(|&c| f64::from(c)).sum::<f64>() / confidence.len().max(1) as f64;
     let field = StoredField { net: field.net, normalization: norm, provenance: Default::default() };
     Ok(FitOutput {
         field,
         normals,
-        confidence: orientation.confidence,
+        confidence,
+        outliers: outliers.clone(),
         denoised,
         mesh,
         summary: FitSummary {
-            input_points: cloud.len(),
+            input_points: all.len(),
+            outlier_points: outliers.iter().filter(|&&o| o).count(),
             fit_points,
             query_points,
             noise_ratio,
             noisy_profile: config.is_noisy(noise_ratio),
+            orientation_source,
             orientation_inverted: orientation.inverted,
             orientation_flipped: orientation.flipped,
             local_fit_points,
@@ -163,6 +195,37 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
             final_loss,
         },
     })
+}
+
+/// Which of `cloud`'s points are outliers (`config.outlier_removal`), found in the frame of
+/// the whole cloud; none when removal is off or would leave too few points to fit.
+fn outliers_of(cloud: &PointCloud, config: &FitConfig) -> Vec<bool> {
+    if !config.outlier_removal {
+        return vec![false; cloud.len()];
+    }
+    let unit = Normalization::from_points(&cloud.positions).apply_all(&cloud.positions);
+    let rule = OutlierRule {
+        neighbours: config.outlier_neighbours,
+        global_ratio: config.outlier_global_ratio,
+        local_ratio: config.outlier_local_ratio,
+        plane_ratio: config.outlier_plane_ratio,
+    };
+    let outliers = find_outliers(&unit, &PointIndex::new(&unit), &rule);
+    if outliers.iter().filter(|&&o| !o).count() < lgsf_io::MIN_POINTS {
+        return vec![false; cloud.len()];
+    }
+    outliers
+}
+
+/// Where each of `cloud`'s points was seen from (input coordinates) and what said so: the
+/// configuration's `viewpoint`, else with `orient_to_sensors` the file's sensor positions;
+/// `None` when neither is known.
+fn viewpoints_of(cloud: &PointCloud, config: &FitConfig) -> Option<(OrientationSource, Vec<[f64; 3]>)> {
+    if let Some(v) = config.viewpoint {
+        return Some((OrientationSource::Viewpoint, vec![v; cloud.len()]));
+    }
+    let sensors = cloud.sensors.as_ref().filter(|_| config.orient_to_sensors)?;
+    Some((OrientationSource::Sensors, (0..cloud.len()).map(|i| sensors.origin_of(i)).collect()))
 }
 
 /// The points a field is fitted to (at most `max_fit_points` of the cloud) and their index.
@@ -362,13 +425,14 @@ struct Oriented {
 /// Outward normals from the field's inward ones at `points` (normalized), whose sides of the
 /// zero set the signs of `f` give (the field's values there, or where the points lay before
 /// a projection onto the zero set): directions from
-/// local plane fits where they resolve the surface (`config.local_fit`), signs checked against
-/// the cloud's visibility (all flipped when it contradicts the cloud as a whole and
+/// local plane fits where they resolve the surface (`config.local_fit`), signs turned to face
+/// `viewpoints` (one per point) when they are known, else checked against the cloud's
+/// visibility (all flipped when it contradicts the cloud as a whole and
 /// `config.orient_globally`; flipped where it contradicts them when
 /// `config.orient_by_visibility`) and rated, then the directions of adaptive jets on the
 /// checked sides, taken or weighed against the field's (`config.jet_directions`,
 /// `config.jet_blend`).
-fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], f: &[f32], config: &FitConfig) -> Oriented {
+fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], f: &[f32], viewpoints: Option<&[[f32; 3]]>, config: &FitConfig) -> Oriented {
     let mut normals: Vec<[f32; 3]> = inward.iter().map(|n| n.map(|v| -v)).collect();
     let index = PointIndex::new(points);
     let needs_planes = config.local_fit || config.orientation_evidence == SignEvidence::Sheets;
@@ -386,7 +450,10 @@ fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], f: &[f32], config:
         global_sign: config.orient_globally,
         flip_threshold: config.orient_by_visibility.then_some(config.orientation_threshold),
     };
-    let check = check_orientation(points, &mut normals, &index, params, PointContext { planes: planes.as_deref(), field: Some(f) });
+    let check = match viewpoints {
+        Some(views) => face_viewpoints(points, &mut normals, views),
+        None => check_orientation(points, &mut normals, &index, params, PointContext { planes: planes.as_deref(), field: Some(f) }),
+    };
     let jet_points = if config.jet_directions {
         // each point's jet among the points on its side: the two sides of a thin wall apart
         let jets = adaptive_jets(points, Some(&normals), &index, config.jet_noise_factor);

@@ -101,6 +101,67 @@ fn sphere_normals_outward_denoised_and_meshed() {
     }
 }
 
+/// The sphere with 30 scattered points a quarter of its radius or more off its surface and
+/// 5 flying points 50 radii away: the 35 are left out of the fit (its frame, its mesh, the
+/// denoised cloud), marked, and the sphere's normals are as good as without them.
+#[test]
+fn outliers_are_left_out_and_marked() {
+    let r = 2.0;
+    let (clean, gt) = sphere(3000, r, 0.02, 1);
+    let mut cloud = clean.clone();
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    while cloud.len() < 3030 {
+        let p: [f64; 3] = std::array::from_fn(|c| CENTER[c] + rng.gen_range(-2.5..2.5));
+        if dist_to_sphere(&p, r) > 0.5 {
+            cloud.positions.push(p);
+        }
+    }
+    cloud.positions.extend((0..5).map(|i| [CENTER[0] + 100.0, CENTER[1] + 10.0 * i as f64, CENTER[2]]));
+    let tasks = [Task::Normals, Task::Denoise, Task::Mesh];
+    let out = fit(&cloud, &config(&tasks, 300), &|_| {}, &CancelToken::new()).unwrap();
+    assert!(out.outliers[3000..].iter().all(|&o| o), "every outlier found");
+    let wrongly = out.outliers[..3000].iter().filter(|&&o| o).count();
+    assert!(wrongly <= 3, "{wrongly} sphere points taken for outliers");
+    assert_eq!((out.normals.len(), out.confidence.len(), out.summary.outlier_points), (3035, 3035, 35 + wrongly));
+    assert_eq!(out.denoised.as_ref().unwrap().len(), 3000 - wrongly, "outliers are left out of the denoised cloud");
+    assert!(out.confidence[3000..].iter().all(|&c| c == 0.5), "no sign evidence for an outlier");
+    // The frame is the sphere's: the mesh is the sphere, not a speck in a box 100 radii wide.
+    let mesh = out.mesh.as_ref().unwrap();
+    let mean_dev: f64 = mesh.vertices.iter().map(|v| dist_to_sphere(v, r)).sum::<f64>() / mesh.vertices.len() as f64;
+    assert!(mean_dev < 0.02 * r, "mesh mean distance to the sphere {mean_dev}");
+    let without = fit(&clean, &config(&[Task::Normals], 300), &|_| {}, &CancelToken::new()).unwrap();
+    let with = normal_errors(&out.normals[..3000], &gt).rmse_oriented;
+    let base = normal_errors(&without.normals, &gt).rmse_oriented;
+    assert!(with < 1.1 * base, "sphere RMSE {with} with outliers, {base} without");
+    // Off, the flying points stretch the frame and the sphere shrinks to a speck of it.
+    let mut off = config(&[Task::Normals], 300);
+    off.outlier_removal = false;
+    let kept = fit(&cloud, &off, &|_| {}, &CancelToken::new()).unwrap();
+    assert_eq!((kept.summary.outlier_points, kept.outliers.iter().any(|&o| o)), (0, false));
+    let rmse_kept = normal_errors(&kept.normals[..3000], &gt).rmse_oriented;
+    assert!(rmse_kept > with, "RMSE {rmse_kept} with the outliers fitted, {with} without");
+}
+
+/// One capture of a sphere's upper cap from a sensor above it: an open surface whose
+/// sides the field alone cannot tell. With the viewpoint every normal faces the sensor, the
+/// way the cap's outward normals do; from a sensor below, every one turns the other way.
+#[test]
+fn a_viewpoint_turns_every_normal_toward_the_sensor() {
+    let r = 2.0;
+    let (sphere_cloud, sphere_gt) = sphere(6000, r, 0.01, 4);
+    let keep: Vec<bool> = sphere_cloud.positions.iter().map(|p| p[2] - CENTER[2] > 0.3 * r).collect();
+    let cap = sphere_cloud.select(&keep);
+    let gt: Vec<[f32; 3]> = sphere_gt.iter().zip(&keep).filter(|(_, &k)| k).map(|(g, _)| *g).collect();
+    for (height, outward) in [(10.0 * r, true), (-10.0 * r, false)] {
+        let mut c = config(&[Task::Normals], 200);
+        c.viewpoint = Some([CENTER[0], CENTER[1], CENTER[2] + height]);
+        let out = fit(&cap, &c, &|_| {}, &CancelToken::new()).unwrap();
+        assert_eq!(out.summary.orientation_source, lgsf_fit::OrientationSource::Viewpoint);
+        let agreeing = out.normals.iter().zip(&gt).filter(|(n, g)| (n[0] * g[0] + n[1] * g[1] + n[2] * g[2] > 0.0) == outward).count();
+        assert_eq!(agreeing, gt.len(), "sensor at height {height}");
+    }
+}
+
 #[test]
 fn torus_has_genus_one_and_outward_normals() {
     let (cloud, gt) = torus(4000, 1.0, 0.4, 0.004, 2);

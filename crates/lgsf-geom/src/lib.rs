@@ -18,6 +18,7 @@ pub mod mesh;
 pub mod metrics;
 pub mod noise;
 pub mod normalize;
+pub mod outliers;
 pub mod sampling;
 pub mod visibility;
 
@@ -31,5 +32,6 @@ pub use metrics::{
 };
 pub use noise::{noise_ratio, NOISE_NEIGHBOURS, NOISE_SAMPLES};
 pub use normalize::{bounding_box, Normalization};
+pub use outliers::{find_outliers, OutlierRule};
 pub use sampling::{build_query_set, QuerySampling, QuerySet};
 pub use visibility::{sphere_directions, splat_visibility_votes, visibility_votes, SplatParams, VisibilityParams, VisibilityVotes};

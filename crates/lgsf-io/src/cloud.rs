@@ -12,6 +12,30 @@ pub struct PointCloud {
     pub extra: Vec<VertexProperty>,
     /// Scalar type the positions came in; writers use it so double input stays double.
     pub precision: Precision,
+    /// Where the scanner stood, when the file says (E57 scan poses, a PCD `VIEWPOINT`).
+    pub sensors: Option<Sensors>,
+}
+
+/// The positions a cloud was scanned from, in the cloud's coordinates, and which of them saw
+/// each point.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Sensors {
+    /// Sensor positions (one per scan).
+    pub origins: Vec<[f64; 3]>,
+    /// Per point, the index into `origins` of the sensor that recorded it.
+    pub of_point: Vec<u32>,
+}
+
+impl Sensors {
+    /// One sensor that recorded all `n` points.
+    pub fn single(origin: [f64; 3], n: usize) -> Self {
+        Self { origins: vec![origin], of_point: vec![0; n] }
+    }
+
+    /// The sensor position that recorded point `i`.
+    pub fn origin_of(&self, i: usize) -> [f64; 3] {
+        self.origins[self.of_point[i] as usize]
+    }
 }
 
 /// Scalar type of stored positions.
@@ -42,6 +66,28 @@ impl PointCloud {
     pub fn is_empty(&self) -> bool {
         self.positions.is_empty()
     }
+
+    /// The points whose `keep` entry is true (one per point), with their normals and
+    /// properties, in order.
+    pub fn select(&self, keep: &[bool]) -> PointCloud {
+        assert_eq!(keep.len(), self.len(), "one keep flag per point");
+        PointCloud {
+            positions: kept(&self.positions, keep),
+            normals: self.normals.as_ref().map(|n| kept(n, keep)),
+            extra: self
+                .extra
+                .iter()
+                .map(|p| VertexProperty { name: p.name.clone(), values: p.values.select(keep) })
+                .collect(),
+            precision: self.precision,
+            sensors: self.sensors.as_ref().map(|s| Sensors { origins: s.origins.clone(), of_point: kept(&s.of_point, keep) }),
+        }
+    }
+}
+
+/// The values whose `keep` entry is true.
+fn kept<T: Copy>(values: &[T], keep: &[bool]) -> Vec<T> {
+    values.iter().zip(keep).filter(|(_, &k)| k).map(|(v, _)| *v).collect()
 }
 
 /// One named per-vertex property that is neither a position nor a normal.
@@ -101,6 +147,20 @@ impl PropertyValues {
     /// True when there are no values.
     pub fn is_empty(&self) -> bool {
         self.len() == 0
+    }
+
+    /// The values whose `keep` entry is true, in the same type.
+    pub fn select(&self, keep: &[bool]) -> PropertyValues {
+        match self {
+            PropertyValues::I8(v) => PropertyValues::I8(kept(v, keep)),
+            PropertyValues::U8(v) => PropertyValues::U8(kept(v, keep)),
+            PropertyValues::I16(v) => PropertyValues::I16(kept(v, keep)),
+            PropertyValues::U16(v) => PropertyValues::U16(kept(v, keep)),
+            PropertyValues::I32(v) => PropertyValues::I32(kept(v, keep)),
+            PropertyValues::U32(v) => PropertyValues::U32(kept(v, keep)),
+            PropertyValues::F32(v) => PropertyValues::F32(kept(v, keep)),
+            PropertyValues::F64(v) => PropertyValues::F64(kept(v, keep)),
+        }
     }
 
     /// Value `i` converted to `f64` (exact for every type).

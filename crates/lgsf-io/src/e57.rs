@@ -6,12 +6,13 @@
 //! are converted to Cartesian. The vertex property `scan` says which scan (0-based) a point
 //! came from; `intensity` (as stored, not rescaled) and 8-bit `red` / `green` / `blue` are
 //! kept where the scans have them. Points the file marks invalid (no return) are left out.
+//! Each scan's sensor position (its pose's translation) becomes the cloud's [`Sensors`].
 
 use std::io::{Read, Seek};
 
 use e57::{CartesianCoordinate, E57Reader};
 
-use crate::cloud::{PointCloud, Precision, PropertyValues, VertexProperty};
+use crate::cloud::{PointCloud, Precision, PropertyValues, Sensors, VertexProperty};
 use crate::error::{catch_decoder_panic, IoError, Location};
 
 /// The file signature every E57 file starts with.
@@ -34,6 +35,11 @@ pub(crate) fn read_e57_cloud<R: Read + Seek>(mut read: R, len: u64, name: &str) 
         let mut intensity = Vec::new();
         let mut rgb: [Vec<u8>; 3] = Default::default();
         let mut record = 0u64;
+        // A scan's sensor stands at the origin of its frame: the pose's translation.
+        let origins = scans
+            .iter()
+            .map(|scan| scan.transform.as_ref().map_or([0.0; 3], |t| [t.translation.x, t.translation.y, t.translation.z]))
+            .collect();
         for (index, scan) in scans.iter().enumerate() {
             let mut points = reader
                 .pointcloud_simple(scan)
@@ -63,6 +69,7 @@ pub(crate) fn read_e57_cloud<R: Read + Seek>(mut read: R, len: u64, name: &str) 
             }
         }
         let property = |name: &str, values| VertexProperty { name: name.to_owned(), values };
+        let sensors = Sensors { origins, of_point: scan_of.clone() };
         let mut extra = vec![property("scan", PropertyValues::U32(scan_of))];
         if any_intensity {
             extra.push(property("intensity", PropertyValues::F32(intensity)));
@@ -73,7 +80,7 @@ pub(crate) fn read_e57_cloud<R: Read + Seek>(mut read: R, len: u64, name: &str) 
             extra.push(property("green", PropertyValues::U8(g)));
             extra.push(property("blue", PropertyValues::U8(b)));
         }
-        Ok(PointCloud { positions, normals: None, extra, precision: Precision::F64 })
+        Ok(PointCloud { positions, normals: None, extra, precision: Precision::F64, sensors: Some(sensors) })
     })
 }
 

@@ -232,6 +232,7 @@ impl Columns {
             normals: None,
             extra,
             precision: Precision::F64,
+            sensors: None,
         }
     }
 }

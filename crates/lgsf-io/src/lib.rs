@@ -24,7 +24,7 @@ mod validate;
 mod write;
 mod xyz;
 
-pub use cloud::{PointCloud, Precision, PropertyValues, TriangleMesh, VertexProperty};
+pub use cloud::{PointCloud, Precision, PropertyValues, Sensors, TriangleMesh, VertexProperty};
 pub use error::{ErrorKind, IoError, Location};
 pub use format::{detect_format, parse_point_cloud, read_point_cloud, read_point_cloud_as, Format};
 pub use ply::{read_mesh_ply, write_mesh_ply, write_point_cloud_ply, PlyEncoding};

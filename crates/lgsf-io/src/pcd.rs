@@ -5,13 +5,14 @@
 //! `blue` (and `alpha`), and every other field a vertex property of its own type (a field
 //! with several values per point gives `name_0`, `name_1`, ...; 64-bit integers are kept as
 //! doubles, which PLY can hold). Points whose x, y or z is NaN, PCL's marker for a pixel
-//! without a return in an organized cloud, are left out.
+//! without a return in an organized cloud, are left out. A `VIEWPOINT` other than PCL's
+//! default (the identity) gives the sensor's position ([`Sensors`]).
 
 use std::io::{BufRead, Read, Seek, SeekFrom};
 
-use pcd_rs::{DataKind, DynReader, DynRecord, Field, PcdMeta, ValueKind};
+use pcd_rs::{DataKind, DynReader, DynRecord, Field, PcdMeta, ValueKind, ViewPoint};
 
-use crate::cloud::{PointCloud, Precision, PropertyValues, VertexProperty};
+use crate::cloud::{PointCloud, Precision, PropertyValues, Sensors, VertexProperty};
 use crate::error::{catch_decoder_panic, IoError, Location};
 
 /// True when `head` starts like a PCD header: PCL's `# .PCD` comment or a `VERSION` line.
@@ -40,7 +41,14 @@ pub(crate) fn read_pcd_cloud<R: BufRead + Seek>(mut read: R, len: u64, name: &st
             })?;
             columns.push(&record, &layout);
         }
-        Ok(columns.into_cloud())
+        let mut cloud = columns.into_cloud();
+        // PCL writes the identity when it knows no viewpoint: only another one says where
+        // the sensor stood.
+        if meta.viewpoint != ViewPoint::default() {
+            let v = &meta.viewpoint;
+            cloud.sensors = Some(Sensors::single([v.tx, v.ty, v.tz], cloud.len()));
+        }
+        Ok(cloud)
     })
 }
 
@@ -231,7 +239,7 @@ impl Columns {
             }
         }
         extra.extend(self.extra.into_iter().map(|(_, _, p)| p));
-        PointCloud { positions: self.positions, normals: self.normals, extra, precision: self.precision }
+        PointCloud { positions: self.positions, normals: self.normals, extra, precision: self.precision, sensors: None }
     }
 }
 

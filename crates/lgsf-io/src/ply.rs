@@ -972,6 +972,7 @@ fn read_cloud<B: Body>(
         normals,
         extra,
         precision,
+        sensors: None,
     })
 }
 

@@ -127,6 +127,7 @@ pub(crate) fn parse_xyz_cloud(data: &[u8], name: &str) -> Result<PointCloud, IoE
             })
             .collect(),
         precision: Precision::F64,
+        sensors: None,
     })
 }
 

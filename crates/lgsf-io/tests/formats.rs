@@ -80,6 +80,7 @@ fn rich_cloud(n: usize, precision: Precision) -> PointCloud {
             },
         ],
         precision,
+        sensors: None,
     }
 }
 
@@ -1069,4 +1070,21 @@ fn pcpnet_files() {
     let err = read_pcpnet_normals(&dir.path().join("none.normals")).unwrap_err();
     assert_eq!(err.kind(), ErrorKind::Io);
     assert!(err.to_string().starts_with("none.normals: "));
+}
+
+#[test]
+fn select_keeps_the_chosen_points_with_their_normals_properties_and_sensors() {
+    let cloud = PointCloud {
+        positions: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]],
+        normals: Some(vec![[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]),
+        extra: vec![VertexProperty { name: "intensity".into(), values: PropertyValues::U16(vec![7, 8, 9]) }],
+        precision: Precision::F64,
+        sensors: Some(lgsf_io::Sensors { origins: vec![[0.0, 0.0, 5.0], [9.0, 9.0, 9.0]], of_point: vec![0, 1, 1] }),
+    };
+    let kept = cloud.select(&[true, false, true]);
+    assert_eq!(kept.positions, vec![[0.0, 0.0, 0.0], [2.0, 0.0, 0.0]]);
+    assert_eq!(kept.normals, Some(vec![[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]));
+    assert_eq!(kept.extra[0].values, PropertyValues::U16(vec![7, 9]));
+    let sensors = kept.sensors.unwrap();
+    assert_eq!((sensors.of_point, sensors.origin_of(1)), (vec![0, 1], [9.0, 9.0, 9.0]));
 }

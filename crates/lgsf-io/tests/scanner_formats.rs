@@ -105,6 +105,10 @@ fn e57_scans_are_merged_in_world_coordinates() {
     // computed by the fixture script with its own rotation matrices.
     check_against_expected("two_scans.e57", &cloud, 1e-9);
     assert_eq!(property(&cloud, "red").len(), 300);
+    // Each scan's sensor stood at its pose's translation.
+    let sensors = cloud.sensors.as_ref().expect("E57 scans know their sensor");
+    assert_eq!(sensors.origins, rows(&expected("two_scans.e57")["sensors"]));
+    assert_eq!(sensors.of_point, (0..300).map(|i| u32::from(i >= 150)).collect::<Vec<_>>());
 }
 
 #[test]
@@ -120,6 +124,9 @@ fn pcd_from_open3d_and_organized_pcl_clouds() {
     let cloud = read_point_cloud(&fixtures().join("organized.pcd")).unwrap();
     check_against_expected("organized.pcd", &cloud, 1e-12);
     assert!(cloud.len() < 240);
+    let sensors = cloud.sensors.as_ref().expect("a VIEWPOINT other than the identity");
+    assert_eq!((sensors.origins.clone(), sensors.of_point.len()), (rows(&expected("organized.pcd")["sensors"]), cloud.len()));
+    assert_eq!(read_point_cloud(&fixtures().join("open3d_binary.pcd")).unwrap().sensors, None, "Open3D writes PCL's default viewpoint");
 }
 
 #[test]
@@ -165,7 +172,8 @@ fn every_format_round_trips_through_ply_without_losing_a_digit() {
             let mut bytes = Vec::new();
             write_point_cloud_ply(&mut bytes, &cloud, encoding).unwrap();
             let back = parse_point_cloud(&bytes, Format::Ply, "back.ply").unwrap();
-            assert_eq!(back, cloud, "{file} {encoding:?}");
+            // PLY has no place for the sensor positions; everything else comes back.
+            assert_eq!(back, PointCloud { sensors: None, ..cloud.clone() }, "{file} {encoding:?}");
         }
     }
 }

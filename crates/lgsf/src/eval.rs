@@ -1,7 +1,10 @@
 //! `lgsf eval`: the evaluation protocol of method.md section 7 on a PCPNet-layout benchmark
 //! (as built by ../shared/bench/make_bench.py): normal angle RMSE (unoriented, oriented with
 //! the whole-shape flip rule) and PGP per shape and per variant; optionally reconstruction
-//! metrics against the ground-truth meshes and the PointCleanNet denoising metrics.
+//! metrics against the ground-truth meshes and the PointCleanNet denoising metrics. Points
+//! whose ground-truth normal is zero (outliers added by `scripts/add_outliers.py`) are
+//! fitted but not scored; a cloud with a `NAME.viewpoint` file (`x y z`, as
+//! `scripts/make_partial_scans.py` writes) is fitted with that `viewpoint`.
 //!
 //! Each finished shape is appended to `results.jsonl` at once, so a long run can be stopped
 //! and resumed with `--resume`; the markdown and JSON reports are rebuilt from that file.
@@ -144,10 +147,22 @@ fn evaluate_normals(args: &EvalArgs, config: &FitConfig, init: Option<&StoredFie
     anyhow::ensure!(points.len() == gt.len(), "{name}: {} points but {} normals", points.len(), gt.len());
     let (shape, variant) = variant_of(name);
     let cloud = PointCloud::from_positions(points);
+    // A partial scan (scripts/make_partial_scans.py) names where its sensor stood.
+    let viewpoint_file = args.data.join(format!("{name}.viewpoint"));
+    let config = &if viewpoint_file.exists() {
+        let viewpoint = read_pcpnet_points(&viewpoint_file)?.first().copied().with_context(|| format!("{} is empty", viewpoint_file.display()))?;
+        FitConfig { viewpoint: Some(viewpoint), ..config.clone() }
+    } else {
+        config.clone()
+    };
     let start = Instant::now();
     let out = fit_from(&cloud, config, init, &|_: &Progress| {}, &CancelToken::new()).with_context(|| format!("fitting {name}"))?;
     let seconds = start.elapsed().as_secs_f64();
-    let errors = normal_errors(&out.normals, &gt);
+    // A zero ground-truth normal marks a point without ground truth (an outlier added to
+    // the benchmark): it is fitted with the rest but not scored.
+    let scored: Vec<usize> = (0..gt.len()).filter(|&i| gt[i] != [0.0; 3]).collect();
+    let pick = |normals: &[[f32; 3]]| scored.iter().map(|&i| normals[i]).collect::<Vec<_>>();
+    let errors = normal_errors(&pick(&out.normals), &pick(&gt));
     let mut result = ShapeResult {
         name: name.to_owned(),
         shape: shape.to_owned(),
