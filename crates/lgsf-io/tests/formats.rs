@@ -1086,5 +1086,5 @@ fn select_keeps_the_chosen_points_with_their_normals_properties_and_sensors() {
     assert_eq!(kept.normals, Some(vec![[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]));
     assert_eq!(kept.extra[0].values, PropertyValues::U16(vec![7, 9]));
     let sensors = kept.sensors.unwrap();
-    assert_eq!((sensors.of_point, sensors.origin_of(1)), (vec![0, 1], [9.0, 9.0, 9.0]));
+    assert_eq!((sensors.origin_of(1), sensors.of_point), ([9.0, 9.0, 9.0], vec![0, 1]));
 }
