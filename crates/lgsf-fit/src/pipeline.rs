@@ -128,13 +128,12 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
             .map(|&o| if o { (away_normals.next().expect("one per outlier"), 0.5) } else { (inlier_normals.next().expect("one per inlier"), inlier_confidence.next().expect("one per inlier")) })
             .unzip::<_, _, Vec<[f32; 3]>, Vec<f32>>())
     })?;
-    let normals_of_inliers = &inlier_normals;
     check(cancel)?;
 
     let denoised = if config.wants(Task::Denoise) {
         let rounds = config.denoise_rounds as u64 + 1;
         let mut points = project_points(&unit, &own.f, &inward);
-        let mut current_normals = normals_of_inliers.clone();
+        let mut current_normals = inlier_normals.clone();
         stages.report(Stage::Denoising, 1, rounds, None);
         for round in 1..rounds {
             let input = FitInput::new(&points, config, &mut stages, &mut rng)?;
