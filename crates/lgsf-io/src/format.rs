@@ -1,7 +1,7 @@
 //! Format detection and the point-cloud entry points.
 
 use std::fs::File;
-use std::io::{BufReader, Cursor};
+use std::io::{BufReader, Cursor, Read};
 use std::path::Path;
 
 use crate::cloud::PointCloud;
@@ -75,23 +75,27 @@ pub fn detect_format(name: &str, head: &[u8]) -> Result<Format, IoError> {
     })
 }
 
-/// Bytes of a file's start that [`read_point_cloud`] hands to [`detect_format`].
+/// Bytes of a file's start that [`read_point_cloud_named`] hands to [`detect_format`].
 const HEAD_BYTES: u64 = 4096;
 
 /// Reads and validates (see [`validate_cloud`]) a point cloud; the format comes from
 /// [`detect_format`] on the file's name and content.
 pub fn read_point_cloud(path: &Path) -> Result<PointCloud, IoError> {
-    let name = display_name(path);
-    let mut head = Vec::new();
-    File::open(path)
-        .and_then(|file| std::io::Read::read_to_end(&mut std::io::Read::take(file, HEAD_BYTES), &mut head))
-        .map_err(|e| IoError::io(&name, e))?;
-    let format = detect_format(&name, &head)?;
-    read_point_cloud_as(path, format, &name)
+    read_point_cloud_named(path, &display_name(path))
 }
 
-/// Like [`read_point_cloud`], with the format and the name used in messages given (the
-/// server stores uploads under its own file names). LAS/LAZ, E57 and PCD are decoded from
+/// Like [`read_point_cloud`], with the name the format is detected from and messages use
+/// given (the server stores uploads under its own file names).
+pub fn read_point_cloud_named(path: &Path, display_name: &str) -> Result<PointCloud, IoError> {
+    let mut head = Vec::new();
+    File::open(path)
+        .and_then(|file| file.take(HEAD_BYTES).read_to_end(&mut head))
+        .map_err(|e| IoError::io(display_name, e))?;
+    let format = detect_format(display_name, &head)?;
+    read_point_cloud_as(path, format, display_name)
+}
+
+/// Like [`read_point_cloud_named`], with the format given too. LAS/LAZ, E57 and PCD are decoded from
 /// the open file as they are read; PLY and XYZ are read whole, then parsed.
 pub fn read_point_cloud_as(
     path: &Path,

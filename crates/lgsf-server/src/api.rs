@@ -167,7 +167,7 @@ async fn create_job(
     let webhook = check_webhook(upload.webhook.as_deref())?;
     let (staged, name, max_points) = (upload.staged.clone(), upload.file_name.clone(), state.config.max_points);
     let (cloud_check, init) = tokio::task::spawn_blocking(move || {
-        let cloud = intake::load_cloud(&staged, &name)?;
+        let cloud = lgsf_io::read_point_cloud_named(&staged, &name)?;
         // a second capture must lie where the field's cloud lay
         let frame = init.as_ref().map(|(_, field)| field.check_cloud(&cloud.positions));
         Ok::<_, lgsf_io::IoError>(((cloud.len(), frame), init.map(|(bytes, _)| bytes)))

@@ -1,18 +1,16 @@
 //! Receiving a job: the multipart upload is streamed to a staging file (hashed and counted
 //! on the way, never held whole in memory), fsynced, then parsed and checked with lgsf-io
-//! and `FitConfig` before any job row exists. The same parsing loads the cloud for a fit.
+//! and `FitConfig` before any job row exists; the worker loads the cloud for a fit with the
+//! same `lgsf_io::read_point_cloud_named`.
 
 use crate::problem::Problem;
 use axum::extract::multipart::{Field, Multipart};
 use axum::http::StatusCode;
-use lgsf_io::{ErrorKind, IoError, PointCloud};
+use lgsf_io::{ErrorKind, IoError};
 use sha2::{Digest, Sha256};
-use std::io::Read as _;
 use std::path::{Path, PathBuf};
 use tokio::io::AsyncWriteExt as _;
 
-/// Bytes of the file head given to format detection.
-const HEAD_BYTES: usize = 4096;
 /// Most bytes of a rejected body read (and dropped) before answering.
 const DRAIN_BYTES: u64 = 1 << 20;
 /// Largest accepted `params` / `webhook` field.
@@ -171,17 +169,6 @@ fn multipart_problem(e: axum::extract::multipart::MultipartError) -> Problem {
     } else {
         Problem::bad_request("invalid_multipart", e.body_text())
     }
-}
-
-/// Detects the format of `path` from `name` and its first bytes, then parses and
-/// validates the cloud (blocking).
-pub fn load_cloud(path: &Path, name: &str) -> Result<PointCloud, IoError> {
-    let mut head = Vec::with_capacity(HEAD_BYTES);
-    std::fs::File::open(path)
-        .and_then(|file| file.take(HEAD_BYTES as u64).read_to_end(&mut head))
-        .map_err(|error| IoError::Io { name: name.to_owned(), error })?;
-    let format = lgsf_io::detect_format(name, &head)?;
-    lgsf_io::read_point_cloud_as(path, format, name)
 }
 
 /// The API answer for a cloud lgsf-io rejected: 415 unknown format, 422 unreadable or degenerate.

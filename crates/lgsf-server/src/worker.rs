@@ -4,7 +4,6 @@
 //! `heartbeat_interval`), relays cancellation, and finishes the job with its claim token.
 //! The rescuer re-queues jobs with stale heartbeats and purges expired results.
 
-use crate::intake;
 use crate::sse::JobEvent;
 use crate::store::{now_ms, Finish, JobRow};
 use crate::AppState;
@@ -108,7 +107,7 @@ fn execute(
     if config.time_budget_s.is_none() {
         config.time_budget_s = state.config.default_time_budget.map(|d| d.as_secs_f64());
     }
-    let cloud = intake::load_cloud(&state.artifacts.input_path(&row.id), &row.input_name)
+    let cloud = lgsf_io::read_point_cloud_named(&state.artifacts.input_path(&row.id), &row.input_name)
         .map_err(|e| RunError::Failed(e.to_string()))?;
     // An earlier attempt that died may have left some files; start from an empty folder.
     let results = state.artifacts.results_dir(&row.id);
