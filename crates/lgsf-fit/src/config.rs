@@ -702,6 +702,11 @@ impl FitConfig {
         Self { max_iter, warm_up, learning_rate: self.warm_start_learning_rate, ..self.clone() }
     }
 
+    /// The threads a fit runs on: `threads`, or every core when it is 0.
+    pub fn thread_count(&self) -> usize {
+        if self.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { self.threads }
+    }
+
     /// True when `task` is requested.
     pub fn wants(&self, task: Task) -> bool {
         self.tasks.contains(&task)

@@ -202,9 +202,8 @@ pub fn fit_from(
         init.check_architecture(config)?;
     }
     lgsf_io::validate_cloud(cloud, "input").map_err(|e| FitError::InvalidInput(e.to_string()))?;
-    let threads = if config.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { config.threads };
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
+        .num_threads(config.thread_count())
         .thread_name(|i| format!("lgsf-fit-{i}"))
         .build()
         .map_err(|e| FitError::Io(std::io::Error::other(e)))?;

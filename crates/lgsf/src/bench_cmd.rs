@@ -87,8 +87,7 @@ fn scale(sizes: &[usize], work_dir: Option<std::path::PathBuf>, flags: &ConfigFl
     let temp = tempfile::tempdir()?;
     let dir = work_dir.unwrap_or_else(|| temp.path().to_owned());
     std::fs::create_dir_all(&dir)?;
-    let threads = if config.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { config.threads };
-    println!("a whole fit of a synthetic scan, {} steps, tasks {:?}, {threads} threads; seconds (peak resident MiB) per stage", config.max_iter, config.tasks);
+    println!("a whole fit of a synthetic scan, {} steps, tasks {:?}, {} threads; seconds (peak resident MiB) per stage", config.max_iter, config.tasks, config.thread_count());
     println!("| points | {} | total s | peak MiB |", SCALE_STAGES.join(" | "));
     println!("|---|{}---|---|", "---|".repeat(SCALE_STAGES.len()));
     for &n in sizes {
