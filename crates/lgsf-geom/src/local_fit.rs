@@ -58,9 +58,15 @@ pub(crate) fn smallest_eigenvector(m: [[f64; 3]; 3], min: f64) -> Option<[f64; 3
 
 /// The covariance matrix (about the mean, divided by the count) of a non-empty point set.
 pub(crate) fn covariance(points: &[[f64; 3]]) -> [[f64; 3]; 3] {
+    mean_and_covariance(points).1
+}
+
+/// The mean and the covariance matrix (about the mean, divided by the count) of a
+/// non-empty point set.
+pub(crate) fn mean_and_covariance(points: &[[f64; 3]]) -> ([f64; 3], [[f64; 3]; 3]) {
     let n = points.len() as f64;
     let mean: [f64; 3] = std::array::from_fn(|a| points.iter().map(|p| p[a]).sum::<f64>() / n);
-    std::array::from_fn(|r| {
+    let covariance = std::array::from_fn(|r| {
         std::array::from_fn(|c| {
             points
                 .iter()
@@ -68,7 +74,8 @@ pub(crate) fn covariance(points: &[[f64; 3]]) -> [[f64; 3]; 3] {
                 .sum::<f64>()
                 / n
         })
-    })
+    });
+    (mean, covariance)
 }
 
 /// The eigenvalues of a symmetric 3x3 matrix, ascending (closed form: Smith, CACM 1961).

@@ -19,7 +19,7 @@
 use rayon::prelude::*;
 
 use crate::knn::PointIndex;
-use crate::local_fit::{covariance, smallest_eigenvector, symmetric_eigenvalues};
+use crate::local_fit::{mean_and_covariance, smallest_eigenvector, symmetric_eigenvalues};
 
 /// How [`find_outliers`] decides.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -94,11 +94,9 @@ struct Neighbourhood {
 /// The distance of `p` from the least-squares plane of `hood` and the RMS distance of
 /// `hood` from it (`None` for a neighbourhood without a unique plane).
 fn off_plane(p: [f32; 3], hood: &[[f64; 3]]) -> Option<(f64, f64)> {
-    let m = covariance(hood);
+    let (centre, m) = mean_and_covariance(hood);
     let smallest = symmetric_eigenvalues(m)[0].max(0.0);
     let normal = smallest_eigenvector(m, smallest)?;
-    let n = hood.len() as f64;
-    let centre: [f64; 3] = std::array::from_fn(|a| hood.iter().map(|q| q[a]).sum::<f64>() / n);
     let distance = (0..3).map(|a| (f64::from(p[a]) - centre[a]) * normal[a]).sum::<f64>().abs();
     Some((distance, smallest.sqrt()))
 }
