@@ -153,6 +153,15 @@ pub(crate) fn display_name(path: &Path) -> String {
     }
 }
 
+/// The `N` bytes at `at` of a seekable input (for header fields checked before a decoder
+/// trusts them).
+pub(crate) fn bytes_at<const N: usize, R: io::Read + io::Seek>(read: &mut R, at: io::SeekFrom) -> io::Result<[u8; N]> {
+    let mut bytes = [0u8; N];
+    read.seek(at)?;
+    read.read_exact(&mut bytes)?;
+    Ok(bytes)
+}
+
 /// Reads a whole file, mapping failures to [`IoError::Io`].
 pub(crate) fn read_file(path: &Path, name: &str) -> Result<Vec<u8>, IoError> {
     std::fs::read(path).map_err(|e| IoError::io(name, e))

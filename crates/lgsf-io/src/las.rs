@@ -11,7 +11,7 @@ use std::io::{Read, Seek, SeekFrom};
 use las::{PointData, PointDataBuilder, Reader};
 
 use crate::cloud::{PointCloud, Precision, PropertyValues, VertexProperty};
-use crate::error::{catch_decoder_panic, IoError, Location};
+use crate::error::{bytes_at, catch_decoder_panic, IoError, Location};
 
 /// Points decoded per batch: the buffer stays small whatever the file's size.
 const BATCH: u64 = 1 << 16;
@@ -88,9 +88,7 @@ fn check_sizes<R: Read + Seek>(read: &mut R, len: u64, name: &str) -> Result<(),
         // An extended record header is 60 bytes, its length a u64 at byte 20 of it.
         let start = evlr.start_of_first_evlr;
         let fits = start.checked_add(60).is_some_and(|end| end <= len) && {
-            read.seek(SeekFrom::Start(start + 20)).map_err(|e| IoError::io(name, e))?;
-            let mut length = [0u8; 8];
-            read.read_exact(&mut length).map_err(|e| IoError::io(name, e))?;
+            let length = bytes_at(read, SeekFrom::Start(start + 20)).map_err(|e| IoError::io(name, e))?;
             u64::from_le_bytes(length).checked_add(start + 60).is_some_and(|end| end <= len)
         };
         if !fits {
@@ -110,11 +108,9 @@ fn check_sizes<R: Read + Seek>(read: &mut R, len: u64, name: &str) -> Result<(),
 /// that) must lie inside the file and count no more chunks than the file has bytes.
 fn check_chunk_table<R: Read + Seek>(read: &mut R, data_start: u64, len: u64, name: &str) -> Result<(), IoError> {
     let mut i64_at = |at: SeekFrom| -> Result<i64, IoError> {
-        let mut bytes = [0u8; 8];
-        read.seek(at).and_then(|_| read.read_exact(&mut bytes)).map_err(|_| {
+        bytes_at(read, at).map(i64::from_le_bytes).map_err(|_| {
             IoError::malformed(name, Location::Byte(data_start), "truncated: the LAZ chunk table offset is missing")
-        })?;
-        Ok(i64::from_le_bytes(bytes))
+        })
     };
     let mut offset = i64_at(SeekFrom::Start(data_start))?;
     if offset <= data_start as i64 {
@@ -125,8 +121,7 @@ fn check_chunk_table<R: Read + Seek>(read: &mut R, data_start: u64, len: u64, na
     }
     let table = offset as u64;
     let chunks = if table.checked_add(8).is_some_and(|end| end <= len) {
-        let mut count = [0u8; 4];
-        read.seek(SeekFrom::Start(table + 4)).and_then(|_| read.read_exact(&mut count)).map_err(|e| IoError::io(name, e))?;
+        let count = bytes_at(read, SeekFrom::Start(table + 4)).map_err(|e| IoError::io(name, e))?;
         Some(u64::from(u32::from_le_bytes(count)))
     } else {
         None

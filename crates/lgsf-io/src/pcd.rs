@@ -13,7 +13,7 @@ use std::io::{BufRead, Read, Seek, SeekFrom};
 use pcd_rs::{DataKind, DynReader, DynRecord, Field, PcdMeta, ValueKind, ViewPoint};
 
 use crate::cloud::{PointCloud, Precision, PropertyValues, Sensors, VertexProperty};
-use crate::error::{catch_decoder_panic, IoError, Location};
+use crate::error::{bytes_at, catch_decoder_panic, IoError, Location};
 
 /// True when `head` starts like a PCD header: PCL's `# .PCD` comment or a `VERSION` line.
 pub(crate) fn looks_like_pcd(head: &[u8]) -> bool {
@@ -41,7 +41,7 @@ pub(crate) fn read_pcd_cloud<R: BufRead + Seek>(mut read: R, len: u64, name: &st
             })?;
             columns.push(&record, &layout);
         }
-        let mut cloud = columns.into_cloud();
+        let mut cloud = columns.into_cloud(&layout);
         // PCL writes the identity when it knows no viewpoint: only another one says where
         // the sensor stood.
         if meta.viewpoint != ViewPoint::default() {
@@ -121,13 +121,13 @@ fn check_sizes<R: Read + Seek>(
             }
         },
         DataKind::BinaryCompressed => {
-            let mut sizes = [0u8; 8];
-            read.seek(SeekFrom::Start(data_start)).map_err(|e| IoError::io(name, e))?;
-            read.read_exact(&mut sizes).map_err(|_| {
-                IoError::malformed(name, Location::Byte(data_start), "truncated: the compressed data's sizes are missing")
-            })?;
-            let compressed = u64::from(u32::from_le_bytes(sizes[..4].try_into().expect("4 bytes")));
-            let uncompressed = u64::from(u32::from_le_bytes(sizes[4..].try_into().expect("4 bytes")));
+            let size_at = |read: &mut R, at: u64| {
+                bytes_at(read, SeekFrom::Start(at)).map(|b| u64::from(u32::from_le_bytes(b))).map_err(|_| {
+                    IoError::malformed(name, Location::Byte(data_start), "truncated: the compressed data's sizes are missing")
+                })
+            };
+            let compressed = size_at(read, data_start)?;
+            let uncompressed = size_at(read, data_start + 4)?;
             if compressed > available - 8 {
                 return Err(IoError::malformed(
                     name,
@@ -169,8 +169,6 @@ struct Columns {
     positions: Vec<[f64; 3]>,
     normals: Option<Vec<[f32; 3]>>,
     rgba: Option<[Vec<u8>; 4]>,
-    /// Whether the colour field is `rgba`, whose top byte is alpha.
-    has_alpha: bool,
     /// One column per remaining (field index, value index) pair.
     extra: Vec<(usize, usize, VertexProperty)>,
     precision: Precision,
@@ -195,7 +193,6 @@ impl Columns {
             positions: Vec::new(),
             normals: layout.normals.map(|_| Vec::new()),
             rgba: layout.color.map(|_| Default::default()),
-            has_alpha: layout.color.is_some_and(|(_, alpha)| alpha),
             extra,
             precision: if fields[layout.xyz[0]].kind == ValueKind::F64 { Precision::F64 } else { Precision::F32 },
         }
@@ -228,13 +225,13 @@ impl Columns {
         }
     }
 
-    fn into_cloud(self) -> PointCloud {
+    fn into_cloud(self, layout: &Layout) -> PointCloud {
         let mut extra: Vec<VertexProperty> = Vec::new();
         if let Some([r, g, b, a]) = self.rgba {
             for (name, values) in [("red", r), ("green", g), ("blue", b)] {
                 extra.push(VertexProperty { name: name.to_owned(), values: PropertyValues::U8(values) });
             }
-            if self.has_alpha {
+            if layout.color.is_some_and(|(_, alpha)| alpha) {
                 extra.push(VertexProperty { name: "alpha".to_owned(), values: PropertyValues::U8(a) });
             }
         }
