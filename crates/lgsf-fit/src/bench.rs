@@ -85,7 +85,7 @@ pub fn synthetic_scan(n: usize, seed: u64) -> lgsf_io::PointCloud {
     }
     let intensity = (0..n).map(|i| (i % 65_536) as u16).collect();
     lgsf_io::PointCloud {
-        extra: vec![lgsf_io::VertexProperty { name: "intensity".into(), values: lgsf_io::PropertyValues::U16(intensity) }],
+        extra: vec![lgsf_io::VertexProperty::new("intensity", lgsf_io::PropertyValues::U16(intensity))],
         ..lgsf_io::PointCloud::from_positions(positions)
     }
 }

@@ -99,6 +99,13 @@ pub struct VertexProperty {
     pub values: PropertyValues,
 }
 
+impl VertexProperty {
+    /// A property named `name` with `values`.
+    pub fn new(name: &str, values: PropertyValues) -> Self {
+        Self { name: name.to_owned(), values }
+    }
+}
+
 /// Typed storage for one vertex property; the variant is the PLY scalar type.
 #[derive(Debug, Clone, PartialEq)]
 pub enum PropertyValues {

@@ -68,17 +68,16 @@ pub(crate) fn read_e57_cloud<R: Read + Seek>(mut read: R, len: u64, name: &str) 
                 }
             }
         }
-        let property = |name: &str, values| VertexProperty { name: name.to_owned(), values };
         let sensors = Sensors { origins, of_point: scan_of.clone() };
-        let mut extra = vec![property("scan", PropertyValues::U32(scan_of))];
+        let mut extra = vec![VertexProperty::new("scan", PropertyValues::U32(scan_of))];
         if any_intensity {
-            extra.push(property("intensity", PropertyValues::F32(intensity)));
+            extra.push(VertexProperty::new("intensity", PropertyValues::F32(intensity)));
         }
         if any_color {
             let [r, g, b] = rgb;
-            extra.push(property("red", PropertyValues::U8(r)));
-            extra.push(property("green", PropertyValues::U8(g)));
-            extra.push(property("blue", PropertyValues::U8(b)));
+            extra.push(VertexProperty::new("red", PropertyValues::U8(r)));
+            extra.push(VertexProperty::new("green", PropertyValues::U8(g)));
+            extra.push(VertexProperty::new("blue", PropertyValues::U8(b)));
         }
         Ok(PointCloud { positions, normals: None, extra, precision: Precision::F64, sensors: Some(sensors) })
     })

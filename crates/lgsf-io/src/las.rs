@@ -198,29 +198,25 @@ impl Columns {
     }
 
     fn into_cloud(self) -> PointCloud {
-        let property = |name: &str, values| VertexProperty {
-            name: name.to_owned(),
-            values,
-        };
         let mut extra = vec![
-            property("intensity", PropertyValues::U16(self.intensity)),
-            property("return_number", PropertyValues::U8(self.return_number)),
-            property("number_of_returns", PropertyValues::U8(self.number_of_returns)),
-            property("classification", PropertyValues::U8(self.classification)),
-            property("scan_angle", PropertyValues::F32(self.scan_angle)),
-            property("user_data", PropertyValues::U8(self.user_data)),
-            property("point_source_id", PropertyValues::U16(self.point_source_id)),
+            VertexProperty::new("intensity", PropertyValues::U16(self.intensity)),
+            VertexProperty::new("return_number", PropertyValues::U8(self.return_number)),
+            VertexProperty::new("number_of_returns", PropertyValues::U8(self.number_of_returns)),
+            VertexProperty::new("classification", PropertyValues::U8(self.classification)),
+            VertexProperty::new("scan_angle", PropertyValues::F32(self.scan_angle)),
+            VertexProperty::new("user_data", PropertyValues::U8(self.user_data)),
+            VertexProperty::new("point_source_id", PropertyValues::U16(self.point_source_id)),
         ];
         if let Some(values) = self.gps_time {
-            extra.push(property("gps_time", PropertyValues::F64(values)));
+            extra.push(VertexProperty::new("gps_time", PropertyValues::F64(values)));
         }
         if let Some([r, g, b]) = self.rgb {
-            extra.push(property("red", PropertyValues::U16(r)));
-            extra.push(property("green", PropertyValues::U16(g)));
-            extra.push(property("blue", PropertyValues::U16(b)));
+            extra.push(VertexProperty::new("red", PropertyValues::U16(r)));
+            extra.push(VertexProperty::new("green", PropertyValues::U16(g)));
+            extra.push(VertexProperty::new("blue", PropertyValues::U16(b)));
         }
         if let Some(values) = self.nir {
-            extra.push(property("nir", PropertyValues::U16(values)));
+            extra.push(VertexProperty::new("nir", PropertyValues::U16(values)));
         }
         PointCloud {
             positions: self.positions,

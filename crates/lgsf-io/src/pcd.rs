@@ -229,10 +229,10 @@ impl Columns {
         let mut extra: Vec<VertexProperty> = Vec::new();
         if let Some([r, g, b, a]) = self.rgba {
             for (name, values) in [("red", r), ("green", g), ("blue", b)] {
-                extra.push(VertexProperty { name: name.to_owned(), values: PropertyValues::U8(values) });
+                extra.push(VertexProperty::new(name, PropertyValues::U8(values)));
             }
             if layout.color.is_some_and(|(_, alpha)| alpha) {
-                extra.push(VertexProperty { name: "alpha".to_owned(), values: PropertyValues::U8(a) });
+                extra.push(VertexProperty::new("alpha", PropertyValues::U8(a)));
             }
         }
         extra.extend(self.extra.into_iter().map(|(_, _, p)| p));
