@@ -10,11 +10,26 @@ use std::time::{Duration, Instant};
 
 const MINUTE: Duration = Duration::from_secs(60);
 
-#[test]
-fn upload_poll_events_and_download_every_result() {
+on_every_backend!(
+    upload_poll_events_and_download_every_result,
+    a_job_starts_from_another_jobs_field,
+    the_operators_default_time_budget_ends_a_fit_without_its_own,
+    invalid_uploads_are_rejected_before_queueing,
+    scanner_formats_are_taken_by_content_and_broken_ones_are_422,
+    outliers_are_marked_and_a_viewpoint_orients_through_the_api,
+    full_queue_is_503_and_unfinished_results_are_409,
+    idempotency_key_returns_the_same_job_or_422,
+    cancel_queued_and_running_then_delete,
+    list_is_newest_first_paginated_and_filtered,
+    sse_resumes_with_last_event_id_and_serves_several_subscribers,
+    health_answers_fast_while_all_workers_are_busy,
+    webhook_receives_the_finished_job_and_results_expire,
+);
+
+fn upload_poll_events_and_download_every_result(backend: &Backend) {
     let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
-    let server = TestServer::start(dir.path(), &["--progress-interval", "100ms"]);
+    let server = backend.start(dir.path(), &["--progress-interval", "100ms"]);
     let spec = Spec::load();
     let client = client();
 
@@ -100,11 +115,10 @@ fn upload_poll_events_and_download_every_result() {
     assert_eq!((status, body["code"].as_str()), (404, Some("job_not_found")));
 }
 
-#[test]
-fn a_job_starts_from_another_jobs_field() {
+fn a_job_starts_from_another_jobs_field(backend: &Backend) {
     let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
-    let server = TestServer::start(dir.path(), &[]);
+    let server = backend.start(dir.path(), &[]);
     let spec = Spec::load();
     let first = submit_ok(&server, sphere_ply(2000, 1), &tiny(60, &["normals"]));
     let first_id = first["id"].as_str().unwrap().to_owned();
@@ -118,8 +132,9 @@ fn a_job_starts_from_another_jobs_field() {
     let second = submit_ok(&server, sphere_ply(2000, 2), &warm_params(&first_id));
     let second_id = second["id"].as_str().unwrap().to_owned();
     assert_eq!(second["params"]["init_from"], first_id.as_str());
-    let init = dir.path().join("jobs").join(&second_id).join("init.safetensors");
-    assert_eq!(std::fs::read(&init).unwrap(), std::fs::read(dir.path().join("jobs").join(&first_id).join("results/field.safetensors")).unwrap());
+    let field = client().get(server.url(&format!("/jobs/{first_id}/results/field.safetensors"))).send().unwrap().bytes().unwrap();
+    assert_eq!(backend.stored(dir.path(), &format!("jobs/{second_id}/init.safetensors")), field);
+    assert_eq!(backend.stored(dir.path(), &format!("jobs/{first_id}/results/1/field.safetensors")), field);
     let done = wait_status(&server, &second_id, "succeeded", Duration::from_secs(120));
     assert!(done["results"]["field"].is_string(), "{done}");
 
@@ -151,11 +166,10 @@ fn a_job_starts_from_another_jobs_field() {
     assert_eq!(listed["jobs"].as_array().unwrap().len(), 3, "{listed}");
 }
 
-#[test]
-fn the_operators_default_time_budget_ends_a_fit_without_its_own() {
+fn the_operators_default_time_budget_ends_a_fit_without_its_own(backend: &Backend) {
     let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
-    let server = TestServer::start(dir.path(), &["--default-time-budget", "1s"]);
+    let server = backend.start(dir.path(), &["--default-time-budget", "1s"]);
     let job = submit_ok(&server, sphere_ply(2000, 5), &endless());
     let id = job["id"].as_str().unwrap().to_owned();
     wait_status(&server, &id, "succeeded", Duration::from_secs(60));
@@ -164,11 +178,10 @@ fn the_operators_default_time_budget_ends_a_fit_without_its_own() {
     assert!(summary["steps_run"].as_u64().unwrap() < 10_000_000, "{summary}");
 }
 
-#[test]
-fn invalid_uploads_are_rejected_before_queueing() {
+fn invalid_uploads_are_rejected_before_queueing(backend: &Backend) {
     let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
-    let server = TestServer::start(dir.path(), &["--max-upload-bytes", "100000", "--max-points", "1500"]);
+    let server = backend.start(dir.path(), &["--max-upload-bytes", "100000", "--max-points", "1500"]);
     let spec = Spec::load();
     let check = |response: reqwest::blocking::Response, status: u16, code: &str| -> Value {
         let (got, body) = spec.check_response("post", "/jobs", response);
@@ -210,11 +223,10 @@ fn invalid_uploads_are_rejected_before_queueing() {
     assert_eq!(response.headers()["content-type"], "application/problem+json");
 }
 
-#[test]
-fn scanner_formats_are_taken_by_content_and_broken_ones_are_422() {
+fn scanner_formats_are_taken_by_content_and_broken_ones_are_422(backend: &Backend) {
     let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
-    let server = TestServer::start(dir.path(), &[]);
+    let server = backend.start(dir.path(), &[]);
     let spec = Spec::load();
     let fixture = |name: &str| std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("../lgsf-io/tests/data/formats").join(name)).unwrap();
     // A LAZ capture under a name that says nothing: recognized by its content.
@@ -247,11 +259,10 @@ fn scanner_formats_are_taken_by_content_and_broken_ones_are_422() {
     assert_eq!(std::fs::read_dir(dir.path().join("staging")).unwrap().count(), 0, "rejected uploads removed");
 }
 
-#[test]
-fn outliers_are_marked_and_a_viewpoint_orients_through_the_api() {
+fn outliers_are_marked_and_a_viewpoint_orients_through_the_api(backend: &Backend) {
     let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
-    let server = TestServer::start(dir.path(), &[]);
+    let server = backend.start(dir.path(), &[]);
     let ply = String::from_utf8(sphere_ply(1500, 11)).unwrap();
     let mut xyz: String = ply.split("end_header\n").nth(1).unwrap().to_owned();
     for i in 0..5 {
@@ -274,11 +285,10 @@ fn outliers_are_marked_and_a_viewpoint_orients_through_the_api() {
     }
 }
 
-#[test]
-fn full_queue_is_503_and_unfinished_results_are_409() {
+fn full_queue_is_503_and_unfinished_results_are_409(backend: &Backend) {
     let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
-    let server = TestServer::start(dir.path(), &["--workers", "1", "--max-queued", "1"]);
+    let server = backend.start(dir.path(), &["--workers", "1", "--max-queued", "1"]);
     let spec = Spec::load();
     let running = submit_ok(&server, sphere_ply(1000, 7), &endless());
     let running_id = running["id"].as_str().unwrap();
@@ -302,11 +312,10 @@ fn full_queue_is_503_and_unfinished_results_are_409() {
     }
 }
 
-#[test]
-fn idempotency_key_returns_the_same_job_or_422() {
+fn idempotency_key_returns_the_same_job_or_422(backend: &Backend) {
     let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
-    let server = TestServer::start(dir.path(), &["--workers", "1"]);
+    let server = backend.start(dir.path(), &["--workers", "1"]);
     let spec = Spec::load();
     let file = sphere_ply(1000, 10);
     let params = tiny(20, &["normals"]);
@@ -340,11 +349,10 @@ fn idempotency_key_returns_the_same_job_or_422() {
     }
 }
 
-#[test]
-fn cancel_queued_and_running_then_delete() {
+fn cancel_queued_and_running_then_delete(backend: &Backend) {
     let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
-    let server = TestServer::start(dir.path(), &["--workers", "1"]);
+    let server = backend.start(dir.path(), &["--workers", "1"]);
     let spec = Spec::load();
     let client = client();
     let running = submit_ok(&server, sphere_ply(1000, 12), &endless())["id"].as_str().unwrap().to_owned();
@@ -377,7 +385,7 @@ fn cancel_queued_and_running_then_delete() {
         let response = client.delete(server.url(&format!("/jobs/{id}"))).send().unwrap();
         let (status, _) = spec.check_response("delete", "/jobs/{id}", response);
         assert_eq!(status, 204);
-        assert!(!dir.path().join("jobs").join(id).exists(), "artifacts removed");
+        assert!(!backend.has_files(dir.path(), &format!("jobs/{id}")), "artifacts removed");
         let (status, _) = spec.check_response("get", "/jobs/{id}", client.get(server.url(&format!("/jobs/{id}"))).send().unwrap());
         assert_eq!(status, 404);
     }
@@ -385,11 +393,10 @@ fn cancel_queued_and_running_then_delete() {
     assert_eq!(status, 404);
 }
 
-#[test]
-fn list_is_newest_first_paginated_and_filtered() {
+fn list_is_newest_first_paginated_and_filtered(backend: &Backend) {
     let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
-    let server = TestServer::start(dir.path(), &["--workers", "1"]);
+    let server = backend.start(dir.path(), &["--workers", "1"]);
     let spec = Spec::load();
     let running = submit_ok(&server, sphere_ply(1000, 14), &endless())["id"].as_str().unwrap().to_owned();
     wait_running(&server, &running);
@@ -431,11 +438,10 @@ fn list_is_newest_first_paginated_and_filtered() {
     wait_status(&server, &running, "canceled", MINUTE);
 }
 
-#[test]
-fn sse_resumes_with_last_event_id_and_serves_several_subscribers() {
+fn sse_resumes_with_last_event_id_and_serves_several_subscribers(backend: &Backend) {
     let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
-    let server = TestServer::start(dir.path(), &["--workers", "1", "--progress-interval", "100ms"]);
+    let server = backend.start(dir.path(), &["--workers", "1", "--progress-interval", "100ms"]);
     let id = submit_ok(&server, sphere_ply(1000, 30), &endless())["id"].as_str().unwrap().to_owned();
     wait_running(&server, &id);
 
@@ -481,11 +487,10 @@ fn sse_resumes_with_last_event_id_and_serves_several_subscribers() {
     Spec::load().check("get", "/jobs/{id}/events", 204, "", None);
 }
 
-#[test]
-fn health_answers_fast_while_all_workers_are_busy() {
+fn health_answers_fast_while_all_workers_are_busy(backend: &Backend) {
     let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
-    let server = TestServer::start(dir.path(), &["--workers", "2", "--threads-per-job", "1"]);
+    let server = backend.start(dir.path(), &["--workers", "2", "--threads-per-job", "1"]);
     let ids: Vec<String> =
         (0..2).map(|s| submit_ok(&server, sphere_ply(2000, 40 + s), &endless())["id"].as_str().unwrap().to_owned()).collect();
     for id in &ids {
@@ -550,13 +555,12 @@ fn tokens_public_bind_and_config_precedence() {
     assert_eq!(workers(&[], &[("LGSF_CONFIG", file_arg)]), 3);
 }
 
-#[test]
-fn webhook_receives_the_finished_job_and_results_expire() {
+fn webhook_receives_the_finished_job_and_results_expire(backend: &Backend) {
     let _serial = serial();
     let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let hook = format!("http://{}/done", listener.local_addr().unwrap());
     let dir = tempfile::tempdir().unwrap();
-    let server = TestServer::start(
+    let server = backend.start(
         dir.path(),
         &["--keep-results", "2s", "--heartbeat-interval", "200ms", "--stale-after", "10s"],
     );
@@ -601,12 +605,14 @@ fn webhook_receives_the_finished_job_and_results_expire() {
     assert_eq!((delivered["id"].as_str(), delivered["status"].as_str()), (Some(id.as_str()), Some("succeeded")));
 
     // --keep-results: the row and the files go away.
+    assert!(backend.has_files(dir.path(), &format!("jobs/{id}")));
     let deadline = Instant::now() + Duration::from_secs(20);
-    while client().get(server.url(&format!("/jobs/{id}"))).send().unwrap().status() != 404 {
+    while client().get(server.url(&format!("/jobs/{id}"))).send().unwrap().status() != 404
+        || backend.has_files(dir.path(), &format!("jobs/{id}"))
+    {
         assert!(Instant::now() < deadline, "job not purged");
         std::thread::sleep(Duration::from_millis(200));
     }
-    assert!(!dir.path().join("jobs").join(&id).exists());
     let form = reqwest::blocking::multipart::Form::new()
         .part("file", reqwest::blocking::multipart::Part::bytes(sphere_ply(100, 62)).file_name("scan.ply"))
         .text("webhook", "ftp://example.invalid/x");

@@ -7,11 +7,12 @@ use serde_json::Value;
 use std::collections::HashSet;
 use std::time::Duration;
 
-#[test]
-fn twenty_concurrent_uploads_with_two_workers() {
+on_every_backend!(twenty_concurrent_uploads_with_two_workers);
+
+fn twenty_concurrent_uploads_with_two_workers(backend: &Backend) {
     let _serial = serial();
     let dir = tempfile::tempdir().unwrap();
-    let server = TestServer::start(dir.path(), &["--workers", "2", "--threads-per-job", "1"]);
+    let server = backend.start(dir.path(), &["--workers", "2", "--threads-per-job", "1"]);
     let ids: Vec<String> = std::thread::scope(|scope| {
         let handles: Vec<_> = (0..20)
             .map(|i| {

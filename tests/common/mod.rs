@@ -1,6 +1,7 @@
 //! Test context for the end-to-end tests: starts the real `lgsf serve` binary on a free
-//! loopback port with its own data directory, and offers small helpers (sphere clouds,
-//! uploads, polling, SSE reading, OpenAPI response checks).
+//! loopback port with its own data directory, on the default SQLite + local store or on a
+//! PostgreSQL database and S3 bucket of the test's own ([`Backend`]), and offers small
+//! helpers (sphere clouds, uploads, polling, SSE reading, OpenAPI response checks).
 #![allow(dead_code)] // each test binary uses a different subset of the helpers
 
 use serde_json::Value;
@@ -16,6 +17,137 @@ static SERIAL: Mutex<()> = Mutex::new(());
 /// Takes the per-binary test lock.
 pub fn serial() -> MutexGuard<'static, ()> {
     SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Where a test's servers keep their jobs.
+#[derive(Debug, Clone)]
+pub enum Backend {
+    /// The default: SQLite and files under the data directory.
+    Local,
+    /// A PostgreSQL database and an S3 bucket created for this test alone.
+    Shared {
+        /// `postgres://...` of the test's database.
+        database_url: String,
+        /// The test's bucket.
+        bucket: String,
+        /// The S3 endpoint.
+        endpoint: String,
+    },
+}
+
+static SHARED_COUNT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+impl Backend {
+    /// A fresh database and bucket on the servers named by `LGSF_TEST_POSTGRES` (an admin
+    /// URL) and `LGSF_TEST_S3` (an endpoint), as `scripts/test-services.sh` starts them.
+    /// Without them the test is skipped with a message, unless `LGSF_REQUIRE_BACKENDS` is
+    /// set (as `.ci/run` does): then it fails.
+    pub fn shared(test: &str) -> Option<Self> {
+        let (Ok(admin), Ok(endpoint)) = (std::env::var("LGSF_TEST_POSTGRES"), std::env::var("LGSF_TEST_S3")) else {
+            assert!(
+                std::env::var_os("LGSF_REQUIRE_BACKENDS").is_none(),
+                "LGSF_REQUIRE_BACKENDS is set but LGSF_TEST_POSTGRES / LGSF_TEST_S3 are not (source scripts/test-services.sh)"
+            );
+            eprintln!("SKIPPED {test} on PostgreSQL + S3: set LGSF_TEST_POSTGRES and LGSF_TEST_S3 (source scripts/test-services.sh)");
+            return None;
+        };
+        let unique = format!(
+            "t-{}-{}-{}",
+            std::process::id(),
+            SHARED_COUNT.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
+            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_millis() % 1_000_000
+        );
+        let database = unique.replace('-', "_");
+        let created = Command::new("psql").args([admin.as_str(), "-qc", &format!("CREATE DATABASE {database}")]).status().unwrap();
+        assert!(created.success(), "creating database {database} on {admin}");
+        // public-read: the tests look at the stored objects without signing requests
+        let bucket = client().put(format!("{endpoint}/{unique}")).header("x-amz-acl", "public-read").send().unwrap();
+        assert!(bucket.status().is_success(), "creating bucket {unique}: {}", bucket.status());
+        let (base, _) = admin.rsplit_once('/').expect("LGSF_TEST_POSTGRES ends with /DATABASE");
+        Some(Self::Shared { database_url: format!("{base}/{database}"), bucket: unique, endpoint })
+    }
+
+    /// The flags that select this backend.
+    pub fn args(&self) -> Vec<String> {
+        match self {
+            Self::Local => Vec::new(),
+            Self::Shared { database_url, bucket, .. } => {
+                vec!["--database-url".into(), database_url.clone(), "--store-url".into(), format!("s3://{bucket}/lgsf")]
+            }
+        }
+    }
+
+    /// The environment the S3 client reads.
+    pub fn env(&self) -> Vec<(String, String)> {
+        match self {
+            Self::Local => Vec::new(),
+            Self::Shared { endpoint, .. } => [
+                ("AWS_ENDPOINT_URL", endpoint.as_str()),
+                ("AWS_ALLOW_HTTP", "true"),
+                ("AWS_ACCESS_KEY_ID", "test"),
+                ("AWS_SECRET_ACCESS_KEY", "test"),
+                ("AWS_REGION", "us-east-1"),
+            ]
+            .map(|(k, v)| (k.to_owned(), v.to_owned()))
+            .to_vec(),
+        }
+    }
+
+    /// The stored object `key` (e.g. `jobs/<id>/input`) of servers on `data_dir`: a file
+    /// there, or the object in the test's bucket.
+    pub fn stored(&self, data_dir: &Path, key: &str) -> Vec<u8> {
+        match self {
+            Self::Local => std::fs::read(data_dir.join(key)).unwrap_or_else(|e| panic!("{key}: {e}")),
+            Self::Shared { bucket, endpoint, .. } => {
+                let response = client().get(format!("{endpoint}/{bucket}/lgsf/{key}")).send().unwrap();
+                assert_eq!(response.status(), 200, "{key}");
+                response.bytes().unwrap().to_vec()
+            }
+        }
+    }
+
+    /// True when servers on `data_dir` store anything under `prefix` (e.g. `jobs/<id>`).
+    pub fn has_files(&self, data_dir: &Path, prefix: &str) -> bool {
+        match self {
+            Self::Local => data_dir.join(prefix).exists(),
+            Self::Shared { bucket, endpoint, .. } => {
+                let url = format!("{endpoint}/{bucket}?list-type=2&prefix=lgsf/{prefix}/");
+                client().get(url).send().unwrap().text().unwrap().contains("<Key>")
+            }
+        }
+    }
+
+    /// Starts a server of this backend on `data_dir` with extra flags.
+    pub fn start(&self, data_dir: &Path, args: &[&str]) -> TestServer {
+        self.start_with(data_dir, args, &[])
+    }
+
+    /// Starts a server of this backend on `data_dir` with extra flags and environment.
+    pub fn start_with(&self, data_dir: &Path, args: &[&str], env: &[(&str, &str)]) -> TestServer {
+        let own = self.args();
+        let mut all: Vec<&str> = own.iter().map(String::as_str).collect();
+        all.extend_from_slice(args);
+        let own_env = self.env();
+        let mut all_env: Vec<(&str, &str)> = own_env.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
+        all_env.extend_from_slice(env);
+        TestServer::start_with(data_dir, &all, &all_env)
+    }
+}
+
+/// Runs each named `fn(&Backend)` as two tests: `sqlite::NAME` on the default backend and
+/// `postgres_s3::NAME` on PostgreSQL + S3 ([`Backend::shared`]).
+#[macro_export]
+macro_rules! on_every_backend {
+    ($($name:ident),* $(,)?) => {
+        mod sqlite {
+            $( #[test] fn $name() { super::$name(&super::common::Backend::Local) } )*
+        }
+        mod postgres_s3 {
+            $( #[test] fn $name() {
+                if let Some(backend) = super::common::Backend::shared(stringify!($name)) { super::$name(&backend) }
+            } )*
+        }
+    };
 }
 
 /// A running `lgsf serve`.

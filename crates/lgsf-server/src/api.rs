@@ -15,7 +15,6 @@ use axum::{Json, Router};
 use serde::Deserialize;
 use serde_json::{json, Value};
 use std::sync::Arc;
-use tokio::io::AsyncReadExt as _;
 
 /// The OpenAPI 3.1 description of this API.
 pub const OPENAPI_YAML: &str = include_str!("../../../openapi.yaml");
@@ -26,14 +25,17 @@ const MULTIPART_SLACK: u64 = 256 * 1024;
 /// All routes, with auth and tracing.
 pub fn router(state: Arc<AppState>) -> Router {
     let body_limit = usize::try_from(state.config.max_upload_bytes.saturating_add(MULTIPART_SLACK)).unwrap_or(usize::MAX);
-    let protected = Router::new()
-        .route("/jobs", post(create_job).get(list_jobs))
-        .route("/jobs/{id}", get(get_job).delete(delete_job))
-        .route("/jobs/{id}/cancel", post(cancel_job))
-        .route("/jobs/{id}/events", get(sse::events))
-        .route("/jobs/{id}/results/{name}", get(download))
-        .route("/metrics", get(metrics))
-        .route_layer(middleware::from_fn_with_state(state.clone(), auth));
+    let mut protected = Router::new().route("/metrics", get(metrics));
+    // a worker host answers for its own health and fits, not for jobs
+    if state.config.role.serves_api() {
+        protected = protected
+            .route("/jobs", post(create_job).get(list_jobs))
+            .route("/jobs/{id}", get(get_job).delete(delete_job))
+            .route("/jobs/{id}/cancel", post(cancel_job))
+            .route("/jobs/{id}/events", get(sse::events))
+            .route("/jobs/{id}/results/{name}", get(download));
+    }
+    let protected = protected.route_layer(middleware::from_fn_with_state(state.clone(), auth));
     Router::new()
         .route("/health", get(health))
         .route("/openapi.yaml", get(openapi))
@@ -186,9 +188,7 @@ async fn create_job(
         ));
     }
     let id = uuid::Uuid::now_v7().to_string();
-    let artifacts = state.artifacts.clone();
-    let (staged, job_id) = (upload.staged.clone(), id.clone());
-    tokio::task::spawn_blocking(move || artifacts.commit_input(&staged, &job_id, init.as_deref())).await.map_err(Problem::internal)??;
+    state.artifacts.commit_input(&upload.staged, &id, init).await?;
     let new = NewJob {
         id: id.clone(),
         params: params.to_string(),
@@ -210,11 +210,11 @@ async fn create_job(
             Ok(job_response(StatusCode::ACCEPTED, &row))
         }
         Ok(Inserted::Existing(existing)) => {
-            let _ = state.artifacts.remove(&id);
+            let _ = state.artifacts.remove(&id).await;
             replay(&existing, &new.request_hash)
         }
         Err(e) => {
-            let _ = state.artifacts.remove(&id);
+            let _ = state.artifacts.remove(&id).await;
             Err(e.into())
         }
     }
@@ -283,10 +283,9 @@ async fn initial_field(state: &AppState, source: &str, config: &lgsf_fit::FitCon
     if row.status() != JobStatus::Succeeded {
         return Err(unavailable(format!("init_from: job {source} has not succeeded (it is {})", row.status().as_str())));
     }
-    let path = state.artifacts.results_dir(source).join(lgsf_fit::FIELD_FILE);
-    let bytes = match tokio::fs::read(&path).await {
-        Ok(bytes) => bytes,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err(unavailable(format!("init_from: job {source} has no stored field"))),
+    let bytes = match state.artifacts.result_bytes(source, row.results_prefix.as_deref(), lgsf_fit::FIELD_FILE).await {
+        Ok(Some(bytes)) => bytes.to_vec(),
+        Ok(None) => return Err(unavailable(format!("init_from: job {source} has no stored field"))),
         Err(e) => return Err(Problem::internal(e)),
     };
     let (bytes, field) = tokio::task::spawn_blocking(move || lgsf_fit::field_from_bytes(&bytes).map(|field| (bytes, field)))
@@ -366,9 +365,7 @@ async fn cancel_job(State(state): State<Arc<AppState>>, Path(id): Path<String>) 
 
 async fn delete_job(State(state): State<Arc<AppState>>, Path(id): Path<String>) -> Result<Response, Problem> {
     if state.store.delete_terminal(&id).await? {
-        let artifacts = state.artifacts.clone();
-        let job_id = id.clone();
-        tokio::task::spawn_blocking(move || artifacts.remove(&job_id)).await.map_err(Problem::internal)??;
+        state.artifacts.remove(&id).await?;
         tracing::info!(job_id = %id, "job deleted");
         return Ok(StatusCode::NO_CONTENT.into_response());
     }
@@ -381,9 +378,9 @@ async fn delete_job(State(state): State<Arc<AppState>>, Path(id): Path<String>) 
 
 async fn download(State(state): State<Arc<AppState>>, Path((id, name)): Path<(String, String)>) -> Result<Response, Problem> {
     let row = find_job(&state, &id).await?;
-    let path = state.artifacts.result_path(&id, &name).ok_or_else(|| {
-        Problem::new(StatusCode::NOT_FOUND, "result_not_found", format!("`{name}` is not a result file"))
-    })?;
+    if !crate::artifacts::RESULT_FILES.contains(&name.as_str()) {
+        return Err(Problem::new(StatusCode::NOT_FOUND, "result_not_found", format!("`{name}` is not a result file")));
+    }
     match row.status() {
         JobStatus::Succeeded => {}
         JobStatus::Enqueued | JobStatus::Processing => {
@@ -391,32 +388,21 @@ async fn download(State(state): State<Arc<AppState>>, Path((id, name)): Path<(St
         }
         other => return Err(Problem::conflict("job_not_succeeded", format!("job `{id}` {} without results", other.as_str()))),
     }
-    let file = match tokio::fs::File::open(&path).await {
-        Ok(file) => file,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            return Err(Problem::new(StatusCode::NOT_FOUND, "result_not_found", format!("job `{id}` has no `{name}`")))
-        }
-        Err(e) => return Err(e.into()),
+    let Some(file) = state.artifacts.open_result(&id, row.results_prefix.as_deref(), &name).await? else {
+        return Err(Problem::new(StatusCode::NOT_FOUND, "result_not_found", format!("job `{id}` has no `{name}`")));
     };
-    let length = file.metadata().await?.len();
     let content_type = match name.rsplit('.').next() {
         Some("json") => "application/json",
         Some("obj") => "model/obj",
         _ => "application/octet-stream",
     };
-    let chunks = futures::stream::try_unfold(file, |mut file| async move {
-        let mut buf = vec![0u8; 64 * 1024];
-        let n = file.read(&mut buf).await?;
-        buf.truncate(n);
-        Ok::<_, std::io::Error>((n > 0).then_some((axum::body::Bytes::from(buf), file)))
-    });
     Ok((
         [
             (header::CONTENT_TYPE, content_type.to_owned()),
-            (header::CONTENT_LENGTH, length.to_string()),
+            (header::CONTENT_LENGTH, file.size.to_string()),
             (header::CONTENT_DISPOSITION, format!("attachment; filename=\"{name}\"")),
         ],
-        Body::from_stream(chunks),
+        Body::from_stream(file.chunks),
     )
         .into_response())
 }
@@ -426,7 +412,7 @@ async fn health(State(state): State<Arc<AppState>>) -> Result<Response, Problem>
     Ok(Json(json!({
         "status": "ok",
         "queue_depth": queue_depth,
-        "workers": state.config.workers,
+        "workers": state.workers(),
         "busy_workers": state.metrics.busy_workers(),
         "version": env!("CARGO_PKG_VERSION"),
     }))
@@ -435,7 +421,7 @@ async fn health(State(state): State<Arc<AppState>>) -> Result<Response, Problem>
 
 async fn metrics(State(state): State<Arc<AppState>>) -> Result<Response, Problem> {
     let counts = state.store.count_by_status().await?;
-    let text = state.metrics.render(&counts, state.config.workers);
+    let text = state.metrics.render(&counts, state.workers());
     Ok(([(header::CONTENT_TYPE, "text/plain; version=0.0.4; charset=utf-8")], text).into_response())
 }
 

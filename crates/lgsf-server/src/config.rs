@@ -1,6 +1,8 @@
 //! `ServerConfig`: every setting of the service in one plain struct, resolved once from
 //! layers (flags > `LGSF_*` environment > TOML file > defaults) and passed down explicitly.
 
+use crate::artifacts::StoreUrl;
+use crate::store::DatabaseUrl;
 use serde::Deserialize;
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -66,6 +68,77 @@ impl FromStr for LogFormat {
     }
 }
 
+/// What one `lgsf serve` process does.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Role {
+    /// The HTTP API and the workers (the default, one host).
+    #[default]
+    All,
+    /// The HTTP API only: accepts, lists and serves jobs; runs no fits.
+    Api,
+    /// Fits only: claims jobs from the shared queue; serves `/health` and `/metrics`.
+    Worker,
+}
+
+impl FromStr for Role {
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "all" => Ok(Self::All),
+            "api" => Ok(Self::Api),
+            "worker" => Ok(Self::Worker),
+            _ => Err(ConfigError(format!("role must be api, worker or all, got `{s}`"))),
+        }
+    }
+}
+
+impl Role {
+    /// True when this process serves the job API.
+    pub fn serves_api(self) -> bool {
+        self != Self::Worker
+    }
+
+    /// True when this process runs fits.
+    pub fn runs_fits(self) -> bool {
+        self != Self::Api
+    }
+}
+
+/// A `--database-url` setting (`sqlite:PATH` or `postgres://...`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DatabaseSetting(pub DatabaseUrl);
+
+impl FromStr for DatabaseSetting {
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        s.parse().map(Self).map_err(ConfigError)
+    }
+}
+
+impl<'de> Deserialize<'de> for DatabaseSetting {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d)?.parse().map_err(serde::de::Error::custom)
+    }
+}
+
+/// A `--store-url` setting (a directory or `s3://bucket/prefix`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StoreSetting(pub StoreUrl);
+
+impl FromStr for StoreSetting {
+    type Err = ConfigError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        s.parse().map(Self).map_err(ConfigError)
+    }
+}
+
+impl<'de> Deserialize<'de> for StoreSetting {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d)?.parse().map_err(serde::de::Error::custom)
+    }
+}
+
 /// One layer of settings, every field optional: the TOML file's schema, and what the CLI
 /// (flags and environment) produces. Layers are merged with [`ConfigLayer::or`].
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -75,6 +148,12 @@ pub struct ConfigLayer {
     pub listen: Option<SocketAddr>,
     /// Directory holding the SQLite database, uploads and artifacts.
     pub data_dir: Option<PathBuf>,
+    /// What this process does.
+    pub role: Option<Role>,
+    /// The job store.
+    pub database_url: Option<DatabaseSetting>,
+    /// The artifact store.
+    pub store_url: Option<StoreSetting>,
     /// Concurrent fits.
     pub workers: Option<usize>,
     /// Threads per fit (0: cores / workers).
@@ -120,6 +199,9 @@ impl ConfigLayer {
         Self {
             listen: self.listen.or(lower.listen),
             data_dir: self.data_dir.or(lower.data_dir),
+            role: self.role.or(lower.role),
+            database_url: self.database_url.or(lower.database_url),
+            store_url: self.store_url.or(lower.store_url),
             workers: self.workers.or(lower.workers),
             threads_per_job: self.threads_per_job.or(lower.threads_per_job),
             max_upload_bytes: self.max_upload_bytes.or(lower.max_upload_bytes),
@@ -144,8 +226,15 @@ impl ConfigLayer {
 pub struct ServerConfig {
     /// Address to listen on (default `127.0.0.1:8080`).
     pub listen: SocketAddr,
-    /// Data directory (default `./lgsf-data`).
+    /// Data directory (default `./lgsf-data`): the default database and store, and local
+    /// working space (uploads being received, a remote store's files during a fit).
     pub data_dir: PathBuf,
+    /// What this process does (default `all`).
+    pub role: Role,
+    /// The job store (default `sqlite:<data_dir>/lgsf.db`).
+    pub database: DatabaseUrl,
+    /// The artifact store (default the data directory).
+    pub store: StoreUrl,
     /// Concurrent fits (default 1).
     pub workers: usize,
     /// `FitConfig::threads` of every fit (default: available cores / workers, at least 1).
@@ -185,9 +274,13 @@ impl ServerConfig {
             None | Some(0) => (cores / workers.max(1)).max(1),
             Some(n) => n,
         };
+        let data_dir = layer.data_dir.unwrap_or_else(|| PathBuf::from("lgsf-data"));
         let config = Self {
             listen: layer.listen.unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 8080))),
-            data_dir: layer.data_dir.unwrap_or_else(|| PathBuf::from("lgsf-data")),
+            role: layer.role.unwrap_or_default(),
+            database: layer.database_url.map_or_else(|| DatabaseUrl::Sqlite(data_dir.join("lgsf.db")), |d| d.0),
+            store: layer.store_url.map_or_else(|| StoreUrl::Local(data_dir.clone()), |s| s.0),
+            data_dir,
             workers,
             threads_per_job,
             max_upload_bytes: layer.max_upload_bytes.unwrap_or(256 << 20),
@@ -211,6 +304,15 @@ impl ServerConfig {
         let fail = |msg: String| Err(ConfigError(msg));
         if self.workers < 1 {
             return fail("workers must be at least 1".into());
+        }
+        if self.role != Role::All && !self.database.is_shared() {
+            return fail(format!(
+                "role {:?} shares the queue with other processes: it needs a postgres:// database_url (SQLite serves one process, role all)",
+                self.role
+            ).to_lowercase());
+        }
+        if self.database.is_shared() && !self.store.is_shared() {
+            return fail("a shared (postgres://) database needs a shared store: set store_url to s3://bucket/prefix".into());
         }
         if self.default_time_budget.is_some_and(|d| d.is_zero()) {
             return fail("default_time_budget must be positive".into());
@@ -270,10 +372,45 @@ mod tests {
         let example: ConfigLayer = toml::from_str(include_str!("../../../deploy/lgsf.toml")).unwrap();
         let config = ServerConfig::resolve(example).unwrap();
         assert_eq!(config.keep_results, Some(Duration::from_secs(7 * 86_400)));
-        let compose: serde_yaml::Value = serde_yaml::from_str(include_str!("../../../docker-compose.yml")).unwrap();
+        let mut compose: serde_yaml::Value = serde_yaml::from_str(include_str!("../../../docker-compose.yml")).unwrap();
+        compose.apply_merge().unwrap();
         let service = &compose["services"]["lgsf"];
         assert!(service["healthcheck"]["test"].is_sequence());
         assert_eq!(service["volumes"][0].as_str(), Some("lgsf-data:/var/lib/lgsf"));
+        // the cluster profile: one API and N workers on the same PostgreSQL and bucket, settings that resolve
+        for (name, role) in [("lgsf-api", Role::Api), ("lgsf-worker", Role::Worker)] {
+            let env = &compose["services"][name]["environment"];
+            assert_eq!(compose["services"][name]["profiles"][0].as_str(), Some("cluster"));
+            let setting = |key: &str| env[key].as_str().unwrap_or_else(|| panic!("{name} sets no {key}")).to_owned();
+            let layer = ConfigLayer {
+                role: Some(setting("LGSF_ROLE").parse().unwrap()),
+                database_url: Some(setting("LGSF_DATABASE_URL").replace("${LGSF_DB_PASSWORD:-lgsf}", "pw").parse().unwrap()),
+                store_url: Some(setting("LGSF_STORE_URL").parse().unwrap()),
+                api_tokens: Some(vec!["t".into()]),
+                listen: Some("0.0.0.0:8080".parse().unwrap()),
+                ..Default::default()
+            };
+            assert_eq!(ServerConfig::resolve(layer).unwrap().role, role);
+        }
+    }
+
+    #[test]
+    fn roles_and_backends_resolve_and_mismatches_are_refused() {
+        let config = ServerConfig::resolve(ConfigLayer { data_dir: Some("d".into()), ..Default::default() }).unwrap();
+        assert_eq!(config.role, Role::All);
+        assert_eq!(config.database, DatabaseUrl::Sqlite(PathBuf::from("d/lgsf.db")));
+        assert_eq!(config.store, StoreUrl::Local(PathBuf::from("d")));
+        let file: ConfigLayer =
+            toml::from_str("role = \"worker\"\ndatabase_url = \"postgres://lgsf@db/lgsf\"\nstore_url = \"s3://jobs/prod\"").unwrap();
+        let config = ServerConfig::resolve(file.clone()).unwrap();
+        assert_eq!((config.role, config.database.is_shared()), (Role::Worker, true));
+        assert_eq!(config.store, StoreUrl::S3 { bucket: "jobs".into(), prefix: "prod".into() });
+        let worker_on_sqlite = ConfigLayer { role: Some(Role::Worker), ..Default::default() };
+        assert!(ServerConfig::resolve(worker_on_sqlite).unwrap_err().0.contains("postgres://"));
+        let local_store = ConfigLayer { store_url: Some("/srv/lgsf".parse().unwrap()), ..Default::default() };
+        assert!(ServerConfig::resolve(local_store.or(file)).unwrap_err().0.contains("shared store"));
+        assert!(toml::from_str::<ConfigLayer>("database_url = \"mysql://x\"").is_err());
+        assert!("boss".parse::<Role>().is_err());
     }
 
     #[test]

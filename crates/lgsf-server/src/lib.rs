@@ -1,7 +1,12 @@
-//! lgsf-server owns the job service: the axum HTTP API (`api`), the SQLite job store
-//! (`store`), the artifact folders under the data directory (`artifacts`), the worker
-//! pool and rescuer (`worker`), live events (`sse`), metrics and RFC 9457 errors. It drives
-//! the engine through one call, `lgsf_fit::fit`, and knows nothing of the method itself.
+//! lgsf-server owns the job service: the axum HTTP API (`api`), the job store on SQLite or
+//! PostgreSQL (`store`), the artifact store on a local directory or S3 (`artifacts`), the
+//! worker pool and the maintenance loop (`worker`), live events (`sse`), the relay of
+//! changes made by other hosts (`relay`), metrics and RFC 9457 errors. It drives the engine
+//! through one call, `lgsf_fit::fit_from`, and knows nothing of the method itself.
+//!
+//! One process runs the API, the workers or both ([`Role`]). With the default SQLite file
+//! and local directory it is the only process on its data; with PostgreSQL and S3 any
+//! number of API and worker hosts share one queue and one store.
 //!
 //! Threading: HTTP, SSE, the store and the worker/rescuer loops run as tasks on the
 //! caller's tokio runtime; each running fit gets one blocking thread (`spawn_blocking`),
@@ -18,11 +23,14 @@ pub mod config;
 mod intake;
 mod metrics;
 mod problem;
+mod relay;
 mod sse;
 pub mod store;
 mod worker;
 
-pub use config::{ConfigError, ConfigLayer, HumanDuration, LogFormat, ServerConfig};
+pub use artifacts::StoreUrl;
+pub use config::{ConfigError, ConfigLayer, DatabaseSetting, HumanDuration, LogFormat, Role, ServerConfig, StoreSetting};
+pub use store::DatabaseUrl;
 
 use artifacts::ArtifactStore;
 use metrics::Metrics;
@@ -64,6 +72,15 @@ struct AppState {
 }
 
 impl AppState {
+    /// Fits this process runs at once (none for the API role).
+    fn workers(&self) -> usize {
+        if self.config.role.runs_fits() {
+            self.config.workers
+        } else {
+            0
+        }
+    }
+
     /// Announces a job's new state to its SSE subscribers and, once terminal, its webhook.
     fn job_changed(&self, row: &JobRow) {
         self.hub.publish(&row.id, JobEvent::for_row(row));
@@ -91,11 +108,19 @@ pub struct Server {
 }
 
 impl Server {
-    /// Opens the data directory and database, recovers jobs of a dead process and binds.
+    /// Opens the data directory, the job store and the artifact store, recovers jobs of a
+    /// dead process (on a store of its own) and binds.
     pub async fn bind(config: ServerConfig) -> Result<Self, ServerError> {
         std::fs::create_dir_all(&config.data_dir)?;
-        let store = JobStore::open(&config.data_dir.join("lgsf.db")).await?;
-        let artifacts = ArtifactStore::open(&config.data_dir)?;
+        // Queries take milliseconds: a worker host's fits share a few connections; an API
+        // host gets more for concurrent requests.
+        let connections = match config.role {
+            Role::Worker => config.workers.div_ceil(4) + 4,
+            Role::Api | Role::All => 16,
+        };
+        let connections = u32::try_from(connections).unwrap_or(u32::MAX);
+        let store = JobStore::connect(&config.database, connections).await?;
+        let artifacts = ArtifactStore::open(&config.store, &config.data_dir)?;
         let listener = tokio::net::TcpListener::bind(config.listen).await?;
         let (shutdown, shutdown_rx) = watch::channel(false);
         let webhooks = reqwest::Client::builder().timeout(Duration::from_secs(10)).build().map_err(std::io::Error::other)?;
@@ -110,7 +135,9 @@ impl Server {
             shutdown: shutdown_rx,
             webhooks,
         });
-        worker::startup_recovery(&state).await?;
+        if !state.store.is_shared() {
+            worker::startup_recovery(&state).await?;
+        }
         Ok(Self { state, listener, shutdown })
     }
 
@@ -125,13 +152,17 @@ impl Server {
     pub async fn run(self, signal: impl Future<Output = ()> + Send + 'static) -> Result<(), ServerError> {
         let Self { state, listener, shutdown } = self;
         let mut tasks = tokio::task::JoinSet::new();
-        for index in 0..state.config.workers {
+        for index in 0..state.workers() {
             tasks.spawn(worker::worker_loop(state.clone(), index));
         }
-        tasks.spawn(worker::rescuer_loop(state.clone()));
+        tasks.spawn(worker::maintenance_loop(state.clone()));
+        if let Some(changes) = state.store.changes().await? {
+            tasks.spawn(relay::relay_loop(state.clone(), changes));
+        }
         tracing::info!(
             addr = %listener.local_addr()?,
-            workers = state.config.workers,
+            role = ?state.config.role,
+            workers = state.workers(),
             threads_per_job = state.config.threads_per_job,
             data_dir = %state.config.data_dir.display(),
             "listening"

@@ -1,6 +1,8 @@
 //! Live job events: a [`Hub`] of per-job tokio broadcast channels fed by the workers and
 //! the API, and the `GET /jobs/{id}/events` Server-Sent-Events stream (snapshot on connect,
 //! `status` / `progress` / final event, ids from the job's `event_seq`, `Last-Event-ID`).
+//! On a shared store the hub is fed by other hosts too (`relay`), and a stream that heard
+//! nothing for [`RESYNC_AFTER`] re-reads its job's row, in case an announcement was missed.
 
 use crate::api::job_json;
 use crate::problem::Problem;
@@ -17,6 +19,9 @@ use std::time::Duration;
 use tokio::sync::{broadcast, mpsc};
 use tokio_stream::wrappers::ReceiverStream;
 use tokio_stream::StreamExt as _;
+
+/// Quiet time after which a stream on a shared store re-reads its job's row.
+const RESYNC_AFTER: Duration = Duration::from_secs(5);
 
 /// One event of a job, as sent to subscribers.
 #[derive(Debug, Clone)]
@@ -82,6 +87,11 @@ impl Hub {
         }
     }
 
+    /// True when someone on this host listens to job `id`.
+    pub fn has_subscribers(&self, id: &str) -> bool {
+        self.channels.lock().expect("hub lock").get(id).is_some_and(|s| s.receiver_count() > 0)
+    }
+
     fn release(&self, id: &str) {
         let mut channels = self.channels.lock().expect("hub lock");
         if channels.get(id).is_some_and(|s| s.receiver_count() == 0) {
@@ -129,6 +139,7 @@ async fn pump(
     let id = row.id.clone();
     let mut shutdown = state.shutdown.clone();
     let mut next = Some(snapshot(&row));
+    let shared = state.store.is_shared();
     loop {
         if let Some(event) = next.take() {
             if event.seq > seen || event.is_final() {
@@ -147,6 +158,11 @@ async fn pump(
                     Ok(Some(row)) => next = Some(snapshot(&row)),
                     _ => break,
                 },
+            },
+            () = tokio::time::sleep(RESYNC_AFTER), if shared => match state.store.get(&id).await {
+                Ok(Some(row)) => next = Some(snapshot(&row)),
+                Ok(None) => break,
+                Err(e) => tracing::warn!(job_id = %id, error = %e, "re-reading a job for its event stream failed"),
             },
             _ = shutdown.changed() => break,
             () = tx.closed() => break,

@@ -1,11 +1,14 @@
-//! Workers and the rescuer. Each of `workers` tokio tasks claims a job, runs the fit on a
-//! blocking thread (`FitConfig::threads = threads_per_job`) and, while it runs, writes the
-//! latest progress and a heartbeat at most every `progress_interval` (heartbeat alone every
-//! `heartbeat_interval`), relays cancellation, and finishes the job with its claim token.
-//! The rescuer re-queues jobs with stale heartbeats and purges expired results.
+//! Workers and maintenance. Each of `workers` tokio tasks claims a job, fetches its files
+//! from the artifact store, runs the fit on a blocking thread (`FitConfig::threads =
+//! threads_per_job`) and, while it runs, writes the latest progress and a heartbeat at most
+//! every `progress_interval` (heartbeat alone every `heartbeat_interval`), relays
+//! cancellation, stores the results under the attempt's prefix and finishes the job with
+//! its claim token. Maintenance (rescuing jobs with stale heartbeats, purging expired
+//! results, removing files without a row) runs on the one host holding the store's lease.
 
+use crate::artifacts::Workspace;
 use crate::sse::JobEvent;
-use crate::store::{now_ms, Finish, JobRow};
+use crate::store::{now_ms, Finish, JobRow, Lease};
 use crate::AppState;
 use lgsf_fit::{CancelToken, FitError, Progress};
 use std::collections::HashMap;
@@ -18,6 +21,10 @@ use tracing::Instrument as _;
 const IDLE_POLL: Duration = Duration::from_secs(1);
 /// How long an interrupted fit may take to notice its cancel token at shutdown.
 const CANCEL_GRACE: Duration = Duration::from_secs(5);
+/// On a shared store, files of a job without a row are removed once the job's id (a
+/// UUIDv7, stamped when the upload was accepted) is this old: younger ones may be uploads
+/// whose row another API host is about to insert.
+const ORPHAN_AGE: Duration = Duration::from_secs(3600);
 
 /// The cancel handles of the fits running in this process.
 #[derive(Debug, Default)]
@@ -83,43 +90,49 @@ enum RunError {
     Failed(String),
 }
 
+/// The files a fit needs, fetched before it starts.
+struct JobFiles {
+    workspace: Workspace,
+    /// The stored field the job starts from, if it was given one.
+    init: Option<bytes::Bytes>,
+}
+
+/// Fetches the input and the initial field of the attempt `row` holds.
+async fn fetch(state: &AppState, row: &JobRow) -> Result<JobFiles, String> {
+    let workspace = state.artifacts.workspace(&row.id, row.attempt).await.map_err(|e| format!("reading the job's input: {e}"))?;
+    let init = state.artifacts.init_field(&row.id).await.map_err(|e| format!("reading the job's initial field: {e}"))?;
+    Ok(JobFiles { workspace, init })
+}
+
 /// Loads the cloud, fits it and writes the artifacts (blocking).
 fn execute(
     state: &AppState,
     row: &JobRow,
+    files: &JobFiles,
     progress: &(dyn Fn(&Progress) + Sync),
     cancel: &CancelToken,
 ) -> Result<Vec<lgsf_fit::Artifact>, RunError> {
     let params: serde_json::Value = serde_json::from_str(&row.params).map_err(|e| RunError::Failed(e.to_string()))?;
     let (mut config, init_from) = crate::api::job_config(&params).map_err(RunError::Failed)?;
     let init = match init_from {
-        Some(source) => Some(lgsf_fit::read_field(&state.artifacts.init_path(&row.id)).map_err(|e| {
-            // the message names no server path
-            let why = match e {
-                lgsf_fit::FieldError::Io { error, .. } => error.to_string(),
-                other => other.to_string(),
-            };
-            RunError::Failed(format!("the field this job starts from (of job {source}) cannot be read: {why}"))
-        })?),
+        Some(source) => {
+            let unreadable = |why: String| RunError::Failed(format!("the field this job starts from (of job {source}) cannot be read: {why}"));
+            let bytes = files.init.as_ref().ok_or_else(|| unreadable("it was not stored with the job".into()))?;
+            Some(lgsf_fit::field_from_bytes(bytes).map_err(|e| unreadable(e.to_string()))?)
+        }
         None => None,
     };
     config.threads = state.config.threads_per_job;
     if config.time_budget_s.is_none() {
         config.time_budget_s = state.config.default_time_budget.map(|d| d.as_secs_f64());
     }
-    let cloud = lgsf_io::read_point_cloud_named(&state.artifacts.input_path(&row.id), &row.input_name)
+    let cloud = lgsf_io::read_point_cloud_named(&files.workspace.input, &row.input_name)
         .map_err(|e| RunError::Failed(e.to_string()))?;
-    // An earlier attempt that died may have left some files; start from an empty folder.
-    let results = state.artifacts.results_dir(&row.id);
-    match std::fs::remove_dir_all(&results) {
-        Err(e) if e.kind() != std::io::ErrorKind::NotFound => return Err(RunError::Failed(format!("clearing results: {e}"))),
-        _ => {}
-    }
     let output = lgsf_fit::fit_from(&cloud, &config, init.as_ref(), progress, cancel).map_err(|e| match e {
         FitError::Canceled => RunError::Canceled,
         other => RunError::Failed(other.to_string()),
     })?;
-    lgsf_fit::write_artifacts(&cloud, &output, &format!("job {}", row.id), &results)
+    lgsf_fit::write_artifacts(&cloud, &output, &format!("job {}", row.id), &files.workspace.results)
         .map_err(|e| RunError::Failed(format!("writing results: {e}")))
 }
 
@@ -133,13 +146,14 @@ async fn run_job(state: &Arc<AppState>, row: JobRow, token: &str) {
 
     let handle = state.running.register(&id);
     let latest: Arc<Mutex<Option<Progress>>> = Arc::default();
+    let files = fetch(state, &row).await.map(Arc::new);
     let fit = {
-        let (state, row, latest, cancel) = (state.clone(), row.clone(), latest.clone(), handle.token.clone());
+        let (state, row, latest, cancel, files) = (state.clone(), row.clone(), latest.clone(), handle.token.clone(), files.clone());
         let span = tracing::Span::current();
         tokio::task::spawn_blocking(move || {
             let _entered = span.enter();
             let report = |p: &Progress| *latest.lock().expect("progress lock") = Some(p.clone());
-            execute(&state, &row, &report, &cancel)
+            execute(&state, &row, files.as_ref().map_err(|e| RunError::Failed(e.clone()))?, &report, &cancel)
         })
     };
     tokio::pin!(fit);
@@ -185,7 +199,16 @@ async fn run_job(state: &Arc<AppState>, row: JobRow, token: &str) {
             state.metrics.job_ended("lost", took);
             return;
         }
-        Ok(Ok(artifacts)) => Finish::Succeeded { results: serde_json::to_string(&artifacts).expect("artifacts serialize") },
+        Ok(Ok(artifacts)) => match &files {
+            Ok(files) => match state.artifacts.publish(&files.workspace).await {
+                Ok(()) => Finish::Succeeded {
+                    results: serde_json::to_string(&artifacts).expect("artifacts serialize"),
+                    prefix: files.workspace.prefix.clone(),
+                },
+                Err(e) => Finish::Failed { error: format!("storing results: {e}") },
+            },
+            Err(error) => Finish::Failed { error: error.clone() },
+        },
         Ok(Err(RunError::Canceled)) if interrupted && !user_canceled => {
             state.metrics.job_ended("released", took);
             match state.store.release(&id, token).await {
@@ -277,32 +300,60 @@ fn panic_message(join: tokio::task::JoinError) -> String {
     }
 }
 
-/// Re-queues processing jobs left by a dead process (all of them: run once at start-up,
-/// before any worker claims) and removes job folders that have no row.
+/// Re-queues processing jobs left by a dead process and removes job files that have no
+/// row. Only for a store this process owns alone (SQLite), run once at start-up before any
+/// worker claims or upload arrives: on a shared store the other hosts' jobs are live.
 pub async fn startup_recovery(state: &AppState) -> Result<(), crate::ServerError> {
     let rescued = state.store.rescue(i64::MAX, now_ms()).await?;
     if !rescued.is_empty() {
         tracing::warn!(count = rescued.len(), "re-queued jobs left processing by a previous process");
         state.metrics.rescued(rescued.len());
     }
-    for id in state.artifacts.job_ids()? {
+    remove_orphans(state, None).await?;
+    Ok(())
+}
+
+/// Removes the files of jobs that have no row (older than `min_age` by their id, if given).
+async fn remove_orphans(state: &AppState, min_age: Option<Duration>) -> Result<(), crate::ServerError> {
+    let cutoff = min_age.map(|age| std::time::SystemTime::now() - age);
+    for id in state.artifacts.job_ids().await? {
+        let created = uuid::Uuid::parse_str(&id).ok().and_then(|u| u.get_timestamp()).map(|t| {
+            let (secs, nanos) = t.to_unix();
+            std::time::UNIX_EPOCH + Duration::new(secs, nanos)
+        });
+        if cutoff.is_some_and(|cutoff| created.is_none_or(|at| at > cutoff)) {
+            continue;
+        }
         if !state.store.exists(&id).await? {
-            tracing::info!(job_id = %id, "removing job folder without a job row");
-            state.artifacts.remove(&id)?;
+            tracing::info!(job_id = %id, "removing job files without a job row");
+            state.artifacts.remove(&id).await?;
         }
     }
     Ok(())
 }
 
-/// Every `heartbeat_interval`: rescue jobs whose heartbeat is older than `stale_after`,
-/// and purge finished jobs older than `keep_results`.
-pub async fn rescuer_loop(state: Arc<AppState>) {
+/// Every `heartbeat_interval`, on the host holding the store's lease: rescue jobs whose
+/// heartbeat is older than `stale_after` and purge finished jobs older than
+/// `keep_results`; on a shared store, also remove old files without a row whenever this
+/// host takes the lease.
+pub async fn maintenance_loop(state: Arc<AppState>) {
     let mut shutdown = state.shutdown.clone();
     let mut ticker = tokio::time::interval(state.config.heartbeat_interval);
+    let (mut lease, mut leading) = (Lease::default(), false);
     loop {
         tokio::select! {
             _ = ticker.tick() => {}
             _ = shutdown.changed() => return,
+        }
+        let was_leading = std::mem::replace(&mut leading, state.store.hold_lease(&mut lease).await);
+        if !leading {
+            continue;
+        }
+        if !was_leading && state.store.is_shared() {
+            tracing::info!("this host holds the maintenance lease");
+            if let Err(e) = remove_orphans(&state, Some(ORPHAN_AGE)).await {
+                tracing::error!(error = %e, "removing job files without a row failed");
+            }
         }
         let now = now_ms();
         let stale_ms = i64::try_from(state.config.stale_after.as_millis()).unwrap_or(i64::MAX);
@@ -322,7 +373,7 @@ pub async fn rescuer_loop(state: Arc<AppState>) {
                 Ok(ids) => {
                     for id in ids {
                         tracing::info!(job_id = %id, "purged expired job");
-                        if let Err(e) = state.artifacts.remove(&id) {
+                        if let Err(e) = state.artifacts.remove(&id).await {
                             tracing::error!(job_id = %id, error = %e, "removing artifacts failed");
                         }
                     }

@@ -2,7 +2,7 @@
 //! file, resolved once into a `ServerConfig` (flags > environment > file > defaults).
 
 use anyhow::Context as _;
-use lgsf_server::{ConfigLayer, HumanDuration, LogFormat, Server, ServerConfig};
+use lgsf_server::{ConfigLayer, DatabaseSetting, HumanDuration, LogFormat, Role, Server, ServerConfig, StoreSetting};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 
@@ -18,6 +18,15 @@ pub struct ServeArgs {
     /// Directory for the SQLite database, uploads and results [default: ./lgsf-data].
     #[arg(long, env = "LGSF_DATA_DIR")]
     data_dir: Option<PathBuf>,
+    /// What this process does: api, worker or all [default: all].
+    #[arg(long, env = "LGSF_ROLE")]
+    role: Option<Role>,
+    /// Job store: sqlite:PATH or postgres://user@host/db [default: sqlite:<data-dir>/lgsf.db].
+    #[arg(long, env = "LGSF_DATABASE_URL", hide_env_values = true)]
+    database_url: Option<DatabaseSetting>,
+    /// Artifact store: a directory or s3://bucket/prefix (AWS_* variables) [default: <data-dir>].
+    #[arg(long, env = "LGSF_STORE_URL")]
+    store_url: Option<StoreSetting>,
     /// Fits running at once [default: 1].
     #[arg(long, env = "LGSF_WORKERS")]
     workers: Option<usize>,
@@ -70,6 +79,9 @@ impl ServeArgs {
         let layer = ConfigLayer {
             listen: self.listen,
             data_dir: self.data_dir,
+            role: self.role,
+            database_url: self.database_url,
+            store_url: self.store_url,
             workers: self.workers,
             threads_per_job: self.threads_per_job,
             max_upload_bytes: self.max_upload_bytes,
