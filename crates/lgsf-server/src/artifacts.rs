@@ -61,6 +61,12 @@ impl FromStr for StoreUrl {
     }
 }
 
+impl<'de> serde::Deserialize<'de> for StoreUrl {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d)?.parse().map_err(serde::de::Error::custom)
+    }
+}
+
 impl StoreUrl {
     /// True for a store that several hosts can share (S3).
     pub fn is_shared(&self) -> bool {

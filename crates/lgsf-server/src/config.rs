@@ -105,40 +105,6 @@ impl Role {
     }
 }
 
-/// A `--database-url` setting (`sqlite:PATH` or `postgres://...`).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct DatabaseSetting(pub DatabaseUrl);
-
-impl FromStr for DatabaseSetting {
-    type Err = ConfigError;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        s.parse().map(Self).map_err(ConfigError)
-    }
-}
-
-impl<'de> Deserialize<'de> for DatabaseSetting {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        String::deserialize(d)?.parse().map_err(serde::de::Error::custom)
-    }
-}
-
-/// A `--store-url` setting (a directory or `s3://bucket/prefix`).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct StoreSetting(pub StoreUrl);
-
-impl FromStr for StoreSetting {
-    type Err = ConfigError;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        s.parse().map(Self).map_err(ConfigError)
-    }
-}
-
-impl<'de> Deserialize<'de> for StoreSetting {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        String::deserialize(d)?.parse().map_err(serde::de::Error::custom)
-    }
-}
-
 /// One layer of settings, every field optional: the TOML file's schema, and what the CLI
 /// (flags and environment) produces. Layers are merged with [`ConfigLayer::or`].
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -151,9 +117,9 @@ pub struct ConfigLayer {
     /// What this process does.
     pub role: Option<Role>,
     /// The job store.
-    pub database_url: Option<DatabaseSetting>,
+    pub database_url: Option<DatabaseUrl>,
     /// The artifact store.
-    pub store_url: Option<StoreSetting>,
+    pub store_url: Option<StoreUrl>,
     /// Concurrent fits.
     pub workers: Option<usize>,
     /// Threads per fit (0: cores / workers).
@@ -278,8 +244,8 @@ impl ServerConfig {
         let config = Self {
             listen: layer.listen.unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 8080))),
             role: layer.role.unwrap_or_default(),
-            database: layer.database_url.map_or_else(|| DatabaseUrl::Sqlite(data_dir.join("lgsf.db")), |d| d.0),
-            store: layer.store_url.map_or_else(|| StoreUrl::Local(data_dir.clone()), |s| s.0),
+            database: layer.database_url.unwrap_or_else(|| DatabaseUrl::Sqlite(data_dir.join("lgsf.db"))),
+            store: layer.store_url.unwrap_or_else(|| StoreUrl::Local(data_dir.clone())),
             data_dir,
             workers,
             threads_per_job,
@@ -306,10 +272,10 @@ impl ServerConfig {
             return fail("workers must be at least 1".into());
         }
         if self.role != Role::All && !self.database.is_shared() {
+            let role = if self.role == Role::Api { "api" } else { "worker" };
             return fail(format!(
-                "role {:?} shares the queue with other processes: it needs a postgres:// database_url (SQLite serves one process, role all)",
-                self.role
-            ).to_lowercase());
+                "role {role} shares the queue with other processes: it needs a postgres:// database_url (SQLite serves one process, role all)"
+            ));
         }
         if self.database.is_shared() && !self.store.is_shared() {
             return fail("a shared (postgres://) database needs a shared store: set store_url to s3://bucket/prefix".into());

@@ -29,7 +29,7 @@ pub mod store;
 mod worker;
 
 pub use artifacts::StoreUrl;
-pub use config::{ConfigError, ConfigLayer, DatabaseSetting, HumanDuration, LogFormat, Role, ServerConfig, StoreSetting};
+pub use config::{ConfigError, ConfigLayer, HumanDuration, LogFormat, Role, ServerConfig};
 pub use store::DatabaseUrl;
 
 use artifacts::ArtifactStore;

@@ -47,6 +47,12 @@ impl FromStr for DatabaseUrl {
     }
 }
 
+impl<'de> serde::Deserialize<'de> for DatabaseUrl {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        String::deserialize(d)?.parse().map_err(serde::de::Error::custom)
+    }
+}
+
 impl DatabaseUrl {
     /// True for a database that several hosts share (PostgreSQL).
     pub fn is_shared(&self) -> bool {

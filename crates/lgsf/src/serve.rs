@@ -2,7 +2,7 @@
 //! file, resolved once into a `ServerConfig` (flags > environment > file > defaults).
 
 use anyhow::Context as _;
-use lgsf_server::{ConfigLayer, DatabaseSetting, HumanDuration, LogFormat, Role, Server, ServerConfig, StoreSetting};
+use lgsf_server::{ConfigLayer, DatabaseUrl, HumanDuration, LogFormat, Role, Server, ServerConfig, StoreUrl};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 
@@ -23,10 +23,10 @@ pub struct ServeArgs {
     role: Option<Role>,
     /// Job store: sqlite:PATH or postgres://user@host/db [default: sqlite:<data-dir>/lgsf.db].
     #[arg(long, env = "LGSF_DATABASE_URL", hide_env_values = true)]
-    database_url: Option<DatabaseSetting>,
+    database_url: Option<DatabaseUrl>,
     /// Artifact store: a directory or s3://bucket/prefix (AWS_* variables) [default: <data-dir>].
     #[arg(long, env = "LGSF_STORE_URL")]
-    store_url: Option<StoreSetting>,
+    store_url: Option<StoreUrl>,
     /// Fits running at once [default: 1].
     #[arg(long, env = "LGSF_WORKERS")]
     workers: Option<usize>,
