@@ -146,15 +146,25 @@ async fn run_job(state: &Arc<AppState>, row: JobRow, token: &str) {
 
     let handle = state.running.register(&id);
     let latest: Arc<Mutex<Option<Progress>>> = Arc::default();
-    let files = fetch(state, &row).await.map(Arc::new);
+    // Fetching, fitting and storing all run under the heartbeat below: a large upload or
+    // download never makes the job look abandoned.
     let fit = {
-        let (state, row, latest, cancel, files) = (state.clone(), row.clone(), latest.clone(), handle.token.clone(), files.clone());
+        let (state, row, latest, cancel) = (state.clone(), row.clone(), latest.clone(), handle.token.clone());
         let span = tracing::Span::current();
-        tokio::task::spawn_blocking(move || {
-            let _entered = span.enter();
-            let report = |p: &Progress| *latest.lock().expect("progress lock") = Some(p.clone());
-            execute(&state, &row, files.as_ref().map_err(|e| RunError::Failed(e.clone()))?, &report, &cancel)
-        })
+        async move {
+            let files = Arc::new(fetch(&state, &row).await.map_err(RunError::Failed)?);
+            let fitted = {
+                let (state, files) = (state.clone(), files.clone());
+                tokio::task::spawn_blocking(move || {
+                    let _entered = span.enter();
+                    let report = |p: &Progress| *latest.lock().expect("progress lock") = Some(p.clone());
+                    execute(&state, &row, &files, &report, &cancel)
+                })
+            };
+            let artifacts = fitted.await.map_err(|join| RunError::Failed(format!("the fit panicked: {}", panic_message(join))))??;
+            state.artifacts.publish(&files.workspace).await.map_err(|e| RunError::Failed(format!("storing results: {e}")))?;
+            Ok((artifacts, files.workspace.prefix.clone()))
+        }
     };
     tokio::pin!(fit);
 
@@ -181,7 +191,7 @@ async fn run_job(state: &Arc<AppState>, row: JobRow, token: &str) {
             () = sleep_until(deadline), if deadline.is_some() => {
                 if interrupted {
                     tracing::warn!("the fit ignores cancellation; re-queueing it anyway");
-                    break Ok(Err(RunError::Canceled));
+                    break Err(RunError::Canceled);
                 }
                 tracing::warn!("shutdown timeout; interrupting the fit to re-queue it");
                 interrupted = true;
@@ -199,17 +209,10 @@ async fn run_job(state: &Arc<AppState>, row: JobRow, token: &str) {
             state.metrics.job_ended("lost", took);
             return;
         }
-        Ok(Ok(artifacts)) => match &files {
-            Ok(files) => match state.artifacts.publish(&files.workspace).await {
-                Ok(()) => Finish::Succeeded {
-                    results: serde_json::to_string(&artifacts).expect("artifacts serialize"),
-                    prefix: files.workspace.prefix.clone(),
-                },
-                Err(e) => Finish::Failed { error: format!("storing results: {e}") },
-            },
-            Err(error) => Finish::Failed { error: error.clone() },
-        },
-        Ok(Err(RunError::Canceled)) if interrupted && !user_canceled => {
+        Ok((artifacts, prefix)) => {
+            Finish::Succeeded { results: serde_json::to_string(&artifacts).expect("artifacts serialize"), prefix }
+        }
+        Err(RunError::Canceled) if interrupted && !user_canceled => {
             state.metrics.job_ended("released", took);
             match state.store.release(&id, token).await {
                 Ok(Some(row)) => {
@@ -221,9 +224,8 @@ async fn run_job(state: &Arc<AppState>, row: JobRow, token: &str) {
             }
             return;
         }
-        Ok(Err(RunError::Canceled)) => Finish::Canceled,
-        Ok(Err(RunError::Failed(error))) => Finish::Failed { error },
-        Err(join) => Finish::Failed { error: format!("the fit panicked: {}", panic_message(join)) },
+        Err(RunError::Canceled) => Finish::Canceled,
+        Err(RunError::Failed(error)) => Finish::Failed { error },
     };
     let outcome = match &finish {
         Finish::Succeeded { .. } => "succeeded",
