@@ -1,4 +1,5 @@
-//! Crash safety with the real binary: kill -9 during a fit and restart; SIGTERM drains.
+//! Crash safety with the real binary: kill -9 during a fit and restart; SIGTERM drains; one
+//! process per data directory.
 
 mod common;
 
@@ -67,4 +68,24 @@ fn sigterm_stops_claiming_and_requeues_a_fit_that_outlives_the_timeout() {
     assert_eq!(job["attempt"], 1, "a graceful re-queue spends no attempt: {job}");
     client().post(server.url(&format!("/jobs/{id}/cancel"))).send().unwrap();
     wait_status(&server, &id, "canceled", Duration::from_secs(60));
+}
+
+#[test]
+fn a_second_server_on_the_same_data_directory_is_refused() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let mut first = TestServer::start(dir.path(), &[]);
+    let second = std::process::Command::new(env!("CARGO_BIN_EXE_lgsf"))
+        .args(["serve", "--listen", "127.0.0.1:0", "--data-dir"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&second.stderr);
+    assert!(!second.status.success(), "{stderr}");
+    assert!(stderr.contains("in use by another lgsf serve (pid "), "{stderr}");
+    assert_eq!(client().get(first.url("/health")).send().unwrap().status(), 200, "the owner is untouched");
+    // The lock dies with its process, however it ends.
+    first.kill9();
+    let again = TestServer::start(dir.path(), &[]);
+    assert_eq!(client().get(again.url("/health")).send().unwrap().status(), 200);
 }

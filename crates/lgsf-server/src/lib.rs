@@ -22,6 +22,7 @@ mod artifacts;
 pub mod config;
 mod intake;
 mod metrics;
+mod ownership;
 mod problem;
 mod relay;
 mod sse;
@@ -54,6 +55,9 @@ pub enum ServerError {
     /// Filesystem or socket failure.
     #[error("{0}")]
     Io(#[from] std::io::Error),
+    /// The data directory belongs to another process.
+    #[error(transparent)]
+    Ownership(#[from] ownership::OwnershipError),
 }
 
 /// Shared state of the handlers and workers.
@@ -105,6 +109,8 @@ pub struct Server {
     state: Arc<AppState>,
     listener: tokio::net::TcpListener,
     shutdown: watch::Sender<bool>,
+    /// The locks of the directories this server owns, held while it lives.
+    _owned: Vec<ownership::DirLock>,
 }
 
 impl Server {
@@ -112,6 +118,13 @@ impl Server {
     /// dead process (on a store of its own) and binds.
     pub async fn bind(config: ServerConfig) -> Result<Self, ServerError> {
         std::fs::create_dir_all(&config.data_dir)?;
+        let mut owned = vec![ownership::DirLock::acquire(&config.data_dir)?];
+        if let StoreUrl::Local(root) = &config.store {
+            std::fs::create_dir_all(root)?;
+            if std::fs::canonicalize(root)? != std::fs::canonicalize(&config.data_dir)? {
+                owned.push(ownership::DirLock::acquire(root)?);
+            }
+        }
         // Queries take milliseconds: a worker host's fits share a few connections; an API
         // host gets more for concurrent requests.
         let connections = match config.role {
@@ -138,7 +151,7 @@ impl Server {
         if !state.store.is_shared() {
             worker::startup_recovery(&state).await?;
         }
-        Ok(Self { state, listener, shutdown })
+        Ok(Self { state, listener, shutdown, _owned: owned })
     }
 
     /// The address actually bound (useful with port 0).
@@ -150,7 +163,7 @@ impl Server {
     /// the listener and event streams, and waits for running fits (they finish, or are
     /// re-queued after `shutdown_timeout`).
     pub async fn run(self, signal: impl Future<Output = ()> + Send + 'static) -> Result<(), ServerError> {
-        let Self { state, listener, shutdown } = self;
+        let Self { state, listener, shutdown, _owned } = self;
         let mut tasks = tokio::task::JoinSet::new();
         for index in 0..state.workers() {
             tasks.spawn(worker::worker_loop(state.clone(), index));
