@@ -524,11 +524,27 @@ fn tokens_public_bind_and_config_precedence() {
     let spec = Spec::load();
     let (status, body) = spec.check_response("get", "/jobs", client().get(server.url("/jobs")).send().unwrap());
     assert_eq!((status, body["code"].as_str()), (401, Some("unauthorized")));
-    let wrong = client().get(server.url("/jobs")).bearer_auth("gamma").send().unwrap();
-    assert_eq!(wrong.status(), 401);
-    let ok = client().get(server.url("/jobs")).bearer_auth("beta").send().unwrap();
-    assert_eq!(ok.status(), 200);
-    assert_eq!(client().get(server.url("/health")).send().unwrap().status(), 200, "health needs no token");
+    // Every route of the contract: without a token, with wrong ones (another, a prefix, a
+    // longer one, another scheme) and with a right one; only /health and /openapi.yaml are open.
+    let operations = spec.operations();
+    assert!(operations.len() >= 9, "{operations:?}");
+    for (method, template) in &operations {
+        let path = template.replace("{id}", "01a28723-aea3-7696-80b5-35f873d3b186").replace("{name}", "normals.ply");
+        let request = |token: Option<&str>| {
+            let mut request = client().request(method.to_uppercase().parse().unwrap(), server.url(&path));
+            if let Some(token) = token {
+                request = request.header("authorization", token);
+            }
+            request.send().unwrap().status().as_u16()
+        };
+        let open = matches!(template.as_str(), "/health" | "/openapi.yaml");
+        for wrong in [None, Some("Bearer gamma"), Some("Bearer alph"), Some("Bearer alphaa"), Some("Basic alpha"), Some("Bearer ")] {
+            let status = request(wrong);
+            assert_eq!(status == 401, !open, "{method} {template} with {wrong:?}: {status}");
+        }
+        let status = request(Some("Bearer beta"));
+        assert_ne!(status, 401, "{method} {template} with a right token");
+    }
     drop(server);
 
     // No tokens, public address: refused unless --insecure-public.

@@ -435,6 +435,18 @@ impl Spec {
         Self { doc }
     }
 
+    /// Every operation the document describes, as (method, path template).
+    pub fn operations(&self) -> Vec<(String, String)> {
+        let methods = ["get", "post", "put", "patch", "delete"];
+        let paths = self.doc["paths"].as_object().expect("paths");
+        paths
+            .iter()
+            .flat_map(|(path, item)| {
+                methods.iter().filter(|m| item.get(**m).is_some()).map(move |m| ((*m).to_owned(), path.clone()))
+            })
+            .collect()
+    }
+
     fn resolve<'a>(&'a self, mut v: &'a Value) -> &'a Value {
         while let Some(r) = v.get("$ref").and_then(Value::as_str) {
             let mut target = &self.doc;

@@ -60,16 +60,22 @@ async fn auth(State(state): State<Arc<AppState>>, request: Request, next: Next) 
         .and_then(|v| v.strip_prefix("Bearer "))
         .map(str::trim);
     match presented {
-        Some(token) if state.config.api_tokens.iter().any(|t| constant_time_eq(t.as_bytes(), token.as_bytes())) => {
-            next.run(request).await
-        }
+        Some(token) if accepted(&state.config.api_tokens, token) => next.run(request).await,
         _ => Problem::new(StatusCode::UNAUTHORIZED, "unauthorized", "a valid `Authorization: Bearer <token>` is required")
             .into_response(),
     }
 }
 
-fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
-    a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
+/// True when `presented` is one of `tokens`, in time that depends on neither: every token
+/// is compared, as sha256 digests (fixed length), without early exit.
+fn accepted(tokens: &[String], presented: &str) -> bool {
+    use sha2::{Digest as _, Sha256};
+    let presented = Sha256::digest(presented.as_bytes());
+    tokens.iter().fold(false, |found, token| {
+        let digest = Sha256::digest(token.as_bytes());
+        let same = digest.iter().zip(presented.iter()).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0;
+        found | same
+    })
 }
 
 fn rfc3339(ms: Option<i64>) -> Value {
@@ -427,4 +433,19 @@ async fn metrics(State(state): State<Arc<AppState>>) -> Result<Response, Problem
 
 async fn openapi() -> Response {
     ([(header::CONTENT_TYPE, "application/yaml")], OPENAPI_YAML).into_response()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::accepted;
+
+    #[test]
+    fn tokens_match_whole_and_only_whole() {
+        let tokens = ["alpha".to_owned(), "beta".to_owned()];
+        assert!(accepted(&tokens, "alpha") && accepted(&tokens, "beta"));
+        for wrong in ["alph", "alphaa", "", "Alpha", "gamma"] {
+            assert!(!accepted(&tokens, wrong), "{wrong}");
+        }
+        assert!(!accepted(&[], "alpha"));
+    }
 }
