@@ -394,7 +394,11 @@ async fn download(State(state): State<Arc<AppState>>, Path((id, name)): Path<(St
         }
         other => return Err(Problem::conflict("job_not_succeeded", format!("job `{id}` {} without results", other.as_str()))),
     }
-    let Some(file) = state.artifacts.open_result(&id, row.results_prefix.as_deref(), &name).await? else {
+    // only what the finishing attempt wrote, never a file another attempt left
+    let listed = row.results.as_deref().and_then(|r| serde_json::from_str::<Vec<Value>>(r).ok()).unwrap_or_default();
+    let written = listed.iter().any(|artifact| artifact["name"] == name.as_str());
+    let file = if written { state.artifacts.open_result(&id, row.results_prefix.as_deref(), &name).await? } else { None };
+    let Some(file) = file else {
         return Err(Problem::new(StatusCode::NOT_FOUND, "result_not_found", format!("job `{id}` has no `{name}`")));
     };
     let content_type = match name.rsplit('.').next() {

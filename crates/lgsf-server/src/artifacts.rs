@@ -201,11 +201,14 @@ impl ArtifactStore {
     async fn upload_file(&self, path: &Path, key: &str) -> io::Result<()> {
         let mut file = tokio::fs::File::open(path).await?;
         let mut writer = object_store::buffered::BufWriter::new(self.objects.clone(), key.into());
-        if let Err(e) = tokio::io::copy(&mut file, &mut writer).await {
+        let written = match tokio::io::copy(&mut file, &mut writer).await {
+            Ok(_) => writer.shutdown().await,
+            Err(e) => Err(e),
+        };
+        if written.is_err() {
             let _ = writer.abort().await;
-            return Err(e);
         }
-        writer.shutdown().await
+        written
     }
 
     /// The field job `id` starts from, if it has one.
@@ -256,6 +259,8 @@ impl ArtifactStore {
             }
             return Ok(Workspace { input: root.join(job_prefix(id)).join("input"), results, prefix, temporary: None });
         }
+        // a released attempt with this number may have stored some results
+        self.remove_prefix(&prefix).await?;
         let dir = self.scratch.join("work").join(format!("{id}-{attempt}-{}", uuid::Uuid::new_v4()));
         let workspace = Workspace { input: dir.join("input"), results: dir.join("results"), prefix, temporary: Some(dir.clone()) };
         tokio::fs::create_dir_all(&dir).await?;
@@ -293,7 +298,12 @@ impl ArtifactStore {
                 _ => Ok(()),
             };
         }
-        let prefix = ObjectPath::from(job_prefix(id));
+        self.remove_prefix(&job_prefix(id)).await
+    }
+
+    /// Deletes every object under `prefix` (a remote store).
+    async fn remove_prefix(&self, prefix: &str) -> io::Result<()> {
+        let prefix = ObjectPath::from(prefix);
         let keys = self.objects.list(Some(&prefix)).map_ok(|meta| meta.location).boxed();
         self.objects.delete_stream(keys).try_collect::<Vec<_>>().await.map_err(object_error)?;
         Ok(())

@@ -169,7 +169,7 @@ impl Server {
             tasks.spawn(worker::worker_loop(state.clone(), index));
         }
         tasks.spawn(worker::maintenance_loop(state.clone()));
-        if let Some(changes) = state.store.changes().await? {
+        if let Some(changes) = state.store.changes(state.workers() > 0, state.config.role.serves_api()).await? {
             tasks.spawn(relay::relay_loop(state.clone(), changes));
         }
         tracing::info!(

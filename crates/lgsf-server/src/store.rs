@@ -264,6 +264,12 @@ const CLAIM: &str = "UPDATE jobs SET status = 'processing', attempt = attempt + 
 
 /// The advisory lock key of the maintenance lease (`lgsf` in ASCII).
 const LEASE_KEY: i64 = 0x6c67_7366;
+/// How long the lease holder waits on its session's answer before giving the lease up.
+const LEASE_CHECK: Duration = Duration::from_secs(5);
+/// Settings of the lease's session: the server ends it (and frees the lock) when the
+/// holder goes silent for about 30 s.
+const LEASE_SESSION: &str = "SELECT set_config('tcp_keepalives_idle', '10', false), set_config('tcp_keepalives_interval', '5', false),
+        set_config('tcp_keepalives_count', '3', false), set_config('tcp_user_timeout', '30000', false)";
 
 /// PostgreSQL channel of claimable jobs.
 const QUEUE_CHANNEL: &str = "lgsf_queue";
@@ -598,43 +604,66 @@ impl JobStore {
     }
 
     /// The changes other processes make to a shared store, as the database announces them
-    /// (LISTEN on a connection of its own); `None` for SQLite, which no other process writes.
-    pub async fn changes(&self) -> Result<Option<Changes>> {
+    /// (LISTEN on one of the pool's connections): claimable jobs when `queue` (a host that
+    /// runs fits), job changes when `events` (a host that serves event streams). `None` for
+    /// SQLite, which no other process writes.
+    pub async fn changes(&self, queue: bool, events: bool) -> Result<Option<Changes>> {
         match &self.db {
             Db::Sqlite(_) => Ok(None),
             Db::Postgres(pool) => {
+                let channels: Vec<&str> = [(queue, QUEUE_CHANNEL), (events, EVENTS_CHANNEL)]
+                    .into_iter()
+                    .filter_map(|(wanted, channel)| wanted.then_some(channel))
+                    .collect();
+                if channels.is_empty() {
+                    return Ok(None);
+                }
                 let mut listener = PgListener::connect_with(pool).await?;
-                listener.listen_all([QUEUE_CHANNEL, EVENTS_CHANNEL]).await?;
+                listener.listen_all(channels).await?;
                 Ok(Some(Changes { listener }))
             }
         }
     }
 
     /// Takes or keeps the maintenance lease; true while this process holds it. On
-    /// PostgreSQL the lease is a session advisory lock on a connection of its own, so it
-    /// passes to another host as soon as the holder's connection ends (the host died or
-    /// lost the database). A SQLite store has one process: always true.
+    /// PostgreSQL the lease is a session advisory lock, taken on a pooled connection that
+    /// is then kept out of the pool, so it passes to another host as soon as the holder's
+    /// session ends: at once when the holder's process dies, and within about 30 s when its
+    /// machine or network does (the session's TCP keepalives and `tcp_user_timeout`). A
+    /// SQLite store has one process: always true.
     pub async fn hold_lease(&self, lease: &mut Lease) -> bool {
         let Db::Postgres(pool) = &self.db else { return true };
         if let Some(connection) = lease.held.as_mut() {
-            if connection.ping().await.is_ok() {
+            if matches!(tokio::time::timeout(LEASE_CHECK, connection.ping()).await, Ok(Ok(()))) {
                 return true;
             }
             lease.held = None;
         }
-        let Ok(connection) = pool.acquire().await else { return false };
-        let mut connection = connection.detach();
-        let locked = sqlx::query_scalar::<_, bool>("SELECT pg_try_advisory_lock($1)")
-            .bind(LEASE_KEY)
-            .fetch_one(&mut connection)
-            .await;
-        if matches!(locked, Ok(true)) {
-            lease.held = Some(connection);
-            true
-        } else {
-            false
+        match take_lease(pool).await {
+            Ok(Some(connection)) => {
+                lease.held = Some(connection);
+                true
+            }
+            Ok(None) => false,
+            Err(e) => {
+                tracing::warn!(error = %e, "taking the maintenance lease failed");
+                false
+            }
         }
     }
+}
+
+/// Tries the lease's lock on a pooled connection; the session that got it, out of the pool.
+async fn take_lease(pool: &PgPool) -> std::result::Result<Option<sqlx::PgConnection>, sqlx::Error> {
+    let mut connection = pool.acquire().await?;
+    let locked: bool = sqlx::query_scalar("SELECT pg_try_advisory_lock($1)").bind(LEASE_KEY).fetch_one(&mut *connection).await?;
+    if !locked {
+        return Ok(None);
+    }
+    // out of the pool at once: no other query may run on the lock's session
+    let mut connection = connection.detach();
+    sqlx::query(LEASE_SESSION).execute(&mut connection).await?;
+    Ok(Some(connection))
 }
 
 /// The maintenance lease of one process (see [`JobStore::hold_lease`]).
@@ -757,7 +786,7 @@ mod tests {
     async fn postgres_announces_changes_and_passes_the_lease_on() {
         let Some(url) = postgres_url("postgres_announces_changes_and_passes_the_lease_on").await else { return };
         let (first, second) = (JobStore::connect(&url, 4).await.unwrap(), JobStore::connect(&url, 4).await.unwrap());
-        let mut changes = second.changes().await.unwrap().expect("PostgreSQL announces changes");
+        let mut changes = second.changes(true, true).await.unwrap().expect("PostgreSQL announces changes");
         async fn next(changes: &mut Changes) -> Change {
             tokio::time::timeout(Duration::from_secs(10), changes.next()).await.expect("an announcement").unwrap()
         }
@@ -782,7 +811,7 @@ mod tests {
             assert!(std::time::Instant::now() < deadline, "the lease never passed on");
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
-        assert!(sqlite().await.1.changes().await.unwrap().is_none(), "SQLite has no other writers");
+        assert!(sqlite().await.1.changes(true, true).await.unwrap().is_none(), "SQLite has no other writers");
     }
 
     fn new_job(id: &str, key: Option<&str>, max_attempts: i64) -> NewJob {

@@ -336,26 +336,38 @@ async fn remove_orphans(state: &AppState, min_age: Option<Duration>) -> Result<(
 
 /// Every `heartbeat_interval`, on the host holding the store's lease: rescue jobs whose
 /// heartbeat is older than `stale_after` and purge finished jobs older than
-/// `keep_results`; on a shared store, also remove old files without a row whenever this
-/// host takes the lease.
+/// `keep_results`; on a shared store, also sweep files without a row, in a task of its
+/// own, when this host takes the lease and every [`ORPHAN_AGE`] while it holds it.
 pub async fn maintenance_loop(state: Arc<AppState>) {
     let mut shutdown = state.shutdown.clone();
     let mut ticker = tokio::time::interval(state.config.heartbeat_interval);
     let (mut lease, mut leading) = (Lease::default(), false);
+    let mut swept: Option<Instant> = None;
+    let sweeping = Arc::new(AtomicBool::new(false));
     loop {
         tokio::select! {
             _ = ticker.tick() => {}
             _ = shutdown.changed() => return,
         }
-        let was_leading = std::mem::replace(&mut leading, state.store.hold_lease(&mut lease).await);
+        let held = tokio::select! {
+            held = state.store.hold_lease(&mut lease) => held,
+            _ = shutdown.changed() => return,
+        };
+        if std::mem::replace(&mut leading, held) != held {
+            tracing::info!(leading = held, "maintenance lease changed hands");
+        }
         if !leading {
             continue;
         }
-        if !was_leading && state.store.is_shared() {
-            tracing::info!("this host holds the maintenance lease");
-            if let Err(e) = remove_orphans(&state, Some(ORPHAN_AGE)).await {
-                tracing::error!(error = %e, "removing job files without a row failed");
-            }
+        if state.store.is_shared() && swept.is_none_or(|at| at.elapsed() >= ORPHAN_AGE) && !sweeping.swap(true, Ordering::AcqRel) {
+            swept = Some(Instant::now());
+            let (state, sweeping) = (state.clone(), sweeping.clone());
+            tokio::spawn(async move {
+                if let Err(e) = remove_orphans(&state, Some(ORPHAN_AGE)).await {
+                    tracing::error!(error = %e, "removing job files without a row failed");
+                }
+                sweeping.store(false, Ordering::Release);
+            });
         }
         let now = now_ms();
         let stale_ms = i64::try_from(state.config.stale_after.as_millis()).unwrap_or(i64::MAX);
