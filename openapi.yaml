@@ -86,6 +86,7 @@ paths:
               schema: {$ref: '#/components/schemas/Job'}
         '400': {$ref: '#/components/responses/Problem'}
         '401': {$ref: '#/components/responses/Problem'}
+        '408': {$ref: '#/components/responses/Problem'}
         '413': {$ref: '#/components/responses/Problem'}
         '415': {$ref: '#/components/responses/Problem'}
         '422': {$ref: '#/components/responses/Problem'}
@@ -306,7 +307,7 @@ components:
         Error. Codes: 400 `invalid_multipart`, `missing_file`, `duplicate_field`,
         `unknown_field`, `invalid_field`, `invalid_idempotency_key`, `invalid_query`;
         401 `unauthorized`; 404 `job_not_found`, `result_not_found`, `not_found`;
-        405 `method_not_allowed`; 409 `job_not_finished`, `job_not_succeeded`,
+        405 `method_not_allowed`; 408 `upload_stalled`; 409 `job_not_finished`, `job_not_succeeded`,
         `job_finished`; 413 `upload_too_large`, `field_too_large`; 415
         `unsupported_format`, `multipart_required`; 422 `malformed_cloud`,
         `degenerate_cloud`, `too_many_points`, `invalid_params`, `invalid_webhook`,

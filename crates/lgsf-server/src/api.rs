@@ -157,11 +157,12 @@ async fn create_job(
     let idempotency_key = match admit(&state, &headers).await {
         Ok(key) => key,
         Err(problem) => {
-            intake::drain(&mut multipart, max_bytes.saturating_add(MULTIPART_SLACK)).await;
+            intake::drain(&mut multipart, max_bytes.saturating_add(MULTIPART_SLACK), state.config.upload_idle_timeout).await;
             return Err(problem);
         }
     };
-    let upload = intake::receive(multipart, state.artifacts.staging_path(), max_bytes).await?;
+    let limits = intake::Limits { max_bytes, idle: state.config.upload_idle_timeout };
+    let upload = intake::receive(multipart, state.artifacts.staging_path(), limits).await?;
     if let Some(key) = &idempotency_key {
         if let Some(existing) = state.store.by_idempotency_key(key).await? {
             return replay(&existing, &upload.hash);

@@ -128,6 +128,8 @@ pub struct ConfigLayer {
     pub max_upload_bytes: Option<u64>,
     /// Largest accepted cloud in points.
     pub max_points: Option<usize>,
+    /// Longest pause in an upload's body before it is refused.
+    pub upload_idle_timeout: Option<HumanDuration>,
     /// Most jobs waiting in the queue before uploads get 503.
     pub max_queued: Option<u64>,
     /// Attempts per job before it fails.
@@ -172,6 +174,7 @@ impl ConfigLayer {
             threads_per_job: self.threads_per_job.or(lower.threads_per_job),
             max_upload_bytes: self.max_upload_bytes.or(lower.max_upload_bytes),
             max_points: self.max_points.or(lower.max_points),
+            upload_idle_timeout: self.upload_idle_timeout.or(lower.upload_idle_timeout),
             max_queued: self.max_queued.or(lower.max_queued),
             max_attempts: self.max_attempts.or(lower.max_attempts),
             heartbeat_interval: self.heartbeat_interval.or(lower.heartbeat_interval),
@@ -209,6 +212,8 @@ pub struct ServerConfig {
     pub max_upload_bytes: u64,
     /// Largest accepted cloud in points (default 5,000,000).
     pub max_points: usize,
+    /// Longest pause in an upload's body before it gets 408 (default 30 s).
+    pub upload_idle_timeout: Duration,
     /// Queue length at which uploads get 503 (default 1,000).
     pub max_queued: u64,
     /// Attempts per job (default 3).
@@ -251,6 +256,7 @@ impl ServerConfig {
             threads_per_job,
             max_upload_bytes: layer.max_upload_bytes.unwrap_or(256 << 20),
             max_points: layer.max_points.unwrap_or(5_000_000),
+            upload_idle_timeout: layer.upload_idle_timeout.map_or(Duration::from_secs(30), |d| d.0),
             max_queued: layer.max_queued.unwrap_or(1_000),
             max_attempts: layer.max_attempts.unwrap_or(3),
             heartbeat_interval: layer.heartbeat_interval.map_or(Duration::from_secs(5), |d| d.0),
@@ -285,6 +291,9 @@ impl ServerConfig {
         }
         if self.max_attempts < 1 {
             return fail("max_attempts must be at least 1".into());
+        }
+        if self.upload_idle_timeout.is_zero() {
+            return fail("upload_idle_timeout must be positive".into());
         }
         if self.heartbeat_interval.is_zero() || self.progress_interval.is_zero() {
             return fail("heartbeat_interval and progress_interval must be positive".into());

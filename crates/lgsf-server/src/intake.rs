@@ -8,13 +8,30 @@ use axum::extract::multipart::{Field, Multipart};
 use axum::http::StatusCode;
 use lgsf_io::{ErrorKind, IoError};
 use sha2::{Digest, Sha256};
+use std::future::Future;
 use std::path::{Path, PathBuf};
+use std::time::Duration;
 use tokio::io::AsyncWriteExt as _;
 
 /// Most bytes of a rejected body read (and dropped) before answering.
 const DRAIN_BYTES: u64 = 1 << 20;
 /// Largest accepted `params` / `webhook` field.
 const MAX_TEXT_FIELD: usize = 64 * 1024;
+/// Longest accepted file name (bytes); longer ones are cut at a character boundary.
+const MAX_FILE_NAME: usize = 255;
+
+/// Awaits the next piece of a request body: 408 `upload_stalled` when none comes within
+/// `idle`, so a client that stops sending (or trickles) cannot hold a connection and a
+/// staging file for ever.
+async fn within<T>(idle: Duration, next: impl Future<Output = T>) -> Result<T, Problem> {
+    tokio::time::timeout(idle, next).await.map_err(|_| {
+        Problem::new(
+            StatusCode::REQUEST_TIMEOUT,
+            "upload_stalled",
+            format!("the request body stalled: nothing arrived for {} s", idle.as_secs_f64()),
+        )
+    })
+}
 
 /// A received, fsynced upload in the staging area (removed on drop unless committed).
 #[derive(Debug)]
@@ -49,29 +66,39 @@ impl Drop for Upload {
     }
 }
 
+/// How a body is read: at most `max_bytes` of file, and no pause longer than `idle`.
+#[derive(Debug, Clone, Copy)]
+pub struct Limits {
+    /// Largest file.
+    pub max_bytes: u64,
+    /// Longest wait for the next piece of the body.
+    pub idle: Duration,
+}
+
 /// Reads the multipart body: `file` goes to `staged` (at most `max_bytes`), `params` and
 /// `webhook` are small text fields. Removes the partial file on any error.
-pub async fn receive(mut multipart: Multipart, staged: PathBuf, max_bytes: u64) -> Result<Upload, Problem> {
-    let result = receive_fields(&mut multipart, staged, max_bytes).await;
+pub async fn receive(mut multipart: Multipart, staged: PathBuf, limits: Limits) -> Result<Upload, Problem> {
+    let result = receive_fields(&mut multipart, staged, limits).await;
     if result.is_err() {
-        drain(&mut multipart, DRAIN_BYTES).await;
+        drain(&mut multipart, DRAIN_BYTES, limits.idle).await;
     }
     result
 }
 
-/// Reads and discards the rest of a request body (at most `budget` bytes), so that a client
-/// still sending gets the error answer rather than a reset connection.
-pub async fn drain(multipart: &mut Multipart, mut budget: u64) {
-    while let Ok(Some(field)) = multipart.next_field().await {
-        budget = drain_field(field, budget).await;
+/// Reads and discards the rest of a request body (at most `budget` bytes, no pause longer
+/// than `idle`), so that a client still sending gets the error answer rather than a reset
+/// connection.
+pub async fn drain(multipart: &mut Multipart, mut budget: u64, idle: Duration) {
+    while let Ok(Ok(Some(field))) = within(idle, multipart.next_field()).await {
+        budget = drain_field(field, budget, idle).await;
         if budget == 0 {
             return;
         }
     }
 }
 
-async fn drain_field(mut field: Field<'_>, mut budget: u64) -> u64 {
-    while let Ok(Some(chunk)) = field.chunk().await {
+async fn drain_field(mut field: Field<'_>, mut budget: u64, idle: Duration) -> u64 {
+    while let Ok(Ok(Some(chunk))) = within(idle, field.chunk()).await {
         budget = budget.saturating_sub(chunk.len() as u64);
         if budget == 0 {
             break;
@@ -80,7 +107,7 @@ async fn drain_field(mut field: Field<'_>, mut budget: u64) -> u64 {
     budget
 }
 
-async fn receive_fields(multipart: &mut Multipart, staged: PathBuf, max_bytes: u64) -> Result<Upload, Problem> {
+async fn receive_fields(multipart: &mut Multipart, staged: PathBuf, limits: Limits) -> Result<Upload, Problem> {
     let mut upload = Upload {
         staged,
         file_name: String::new(),
@@ -91,20 +118,17 @@ async fn receive_fields(multipart: &mut Multipart, staged: PathBuf, max_bytes: u
         committed: false,
     };
     let mut file_hash = None;
-    while let Some(field) = multipart.next_field().await.map_err(multipart_problem)? {
+    while let Some(field) = within(limits.idle, multipart.next_field()).await?.map_err(multipart_problem)? {
         match field.name().unwrap_or_default() {
             "file" if file_hash.is_none() => {
-                upload.file_name = field
-                    .file_name()
-                    .and_then(|n| Path::new(n).file_name())
-                    .map_or_else(|| "upload".to_owned(), |n| n.to_string_lossy().into_owned());
-                let (bytes, hash) = stream_file(field, &upload.staged, max_bytes).await?;
+                upload.file_name = field.file_name().map_or_else(|| "upload".to_owned(), clean_file_name);
+                let (bytes, hash) = stream_file(field, &upload.staged, limits).await?;
                 upload.bytes = bytes;
                 file_hash = Some(hash);
             }
             "file" => return Err(Problem::bad_request("duplicate_field", "more than one `file` field")),
-            "params" => upload.params = Some(text_field(field, "params").await?),
-            "webhook" => upload.webhook = Some(text_field(field, "webhook").await?),
+            "params" => upload.params = Some(text_field(field, "params", limits.idle).await?),
+            "webhook" => upload.webhook = Some(text_field(field, "webhook", limits.idle).await?),
             other => {
                 return Err(Problem::bad_request(
                     "unknown_field",
@@ -126,15 +150,29 @@ async fn receive_fields(multipart: &mut Multipart, staged: PathBuf, max_bytes: u
     Ok(upload)
 }
 
-async fn stream_file(mut field: Field<'_>, path: &Path, max_bytes: u64) -> Result<(u64, Vec<u8>), Problem> {
+/// The client's file name as a name, not a path: its last component, control characters
+/// replaced by `_`, at most [`MAX_FILE_NAME`] bytes; `upload` when nothing is left.
+fn clean_file_name(name: &str) -> String {
+    let last = name.rsplit(['/', '\\']).next().unwrap_or_default();
+    let mut clean: String = last.chars().map(|c| if c.is_control() { '_' } else { c }).collect();
+    while clean.len() > MAX_FILE_NAME {
+        clean.pop();
+    }
+    match clean.as_str() {
+        "" | "." | ".." => "upload".to_owned(),
+        _ => clean,
+    }
+}
+
+async fn stream_file(mut field: Field<'_>, path: &Path, limits: Limits) -> Result<(u64, Vec<u8>), Problem> {
     let mut file = tokio::fs::File::create(path).await?;
     let mut hasher = Sha256::new();
     let mut bytes = 0u64;
-    while let Some(chunk) = field.chunk().await.map_err(multipart_problem)? {
+    while let Some(chunk) = within(limits.idle, field.chunk()).await?.map_err(multipart_problem)? {
         bytes += chunk.len() as u64;
-        if bytes > max_bytes {
-            drain_field(field, DRAIN_BYTES).await;
-            return Err(too_large(max_bytes));
+        if bytes > limits.max_bytes {
+            drain_field(field, DRAIN_BYTES, limits.idle).await;
+            return Err(too_large(limits.max_bytes));
         }
         hasher.update(&chunk);
         file.write_all(&chunk).await?;
@@ -143,9 +181,9 @@ async fn stream_file(mut field: Field<'_>, path: &Path, max_bytes: u64) -> Resul
     Ok((bytes, hasher.finalize().to_vec()))
 }
 
-async fn text_field(mut field: Field<'_>, name: &str) -> Result<String, Problem> {
+async fn text_field(mut field: Field<'_>, name: &str, idle: Duration) -> Result<String, Problem> {
     let mut text = Vec::new();
-    while let Some(chunk) = field.chunk().await.map_err(multipart_problem)? {
+    while let Some(chunk) = within(idle, field.chunk()).await?.map_err(multipart_problem)? {
         if text.len() + chunk.len() > MAX_TEXT_FIELD {
             return Err(Problem::new(
                 StatusCode::PAYLOAD_TOO_LARGE,
@@ -183,4 +221,21 @@ pub fn cloud_problem(e: &IoError) -> Problem {
 
 fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::clean_file_name;
+
+    #[test]
+    fn file_names_are_names_not_paths() {
+        assert_eq!(clean_file_name("../../etc/passwd"), "passwd");
+        assert_eq!(clean_file_name("C:\\scans\\a.ply"), "a.ply");
+        assert_eq!(clean_file_name("a\u{7}b\nc.ply"), "a_b_c.ply");
+        assert_eq!(clean_file_name("dir/.."), "upload");
+        assert_eq!(clean_file_name(""), "upload");
+        let long = "é".repeat(200);
+        let cut = clean_file_name(&long);
+        assert!(cut.len() <= 255 && cut.chars().all(|c| c == 'é'));
+    }
 }

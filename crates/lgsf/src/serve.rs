@@ -39,6 +39,9 @@ pub struct ServeArgs {
     /// Largest cloud in points [default: 5000000].
     #[arg(long, env = "LGSF_MAX_POINTS")]
     max_points: Option<usize>,
+    /// Longest pause in an upload's body before it gets 408, e.g. 30s [default: 30s].
+    #[arg(long, env = "LGSF_UPLOAD_IDLE_TIMEOUT")]
+    upload_idle_timeout: Option<HumanDuration>,
     /// Enqueued jobs at which uploads get 503 [default: 1000].
     #[arg(long, env = "LGSF_MAX_QUEUED")]
     max_queued: Option<u64>,
@@ -86,6 +89,7 @@ impl ServeArgs {
             threads_per_job: self.threads_per_job,
             max_upload_bytes: self.max_upload_bytes,
             max_points: self.max_points,
+            upload_idle_timeout: self.upload_idle_timeout,
             max_queued: self.max_queued,
             max_attempts: self.max_attempts,
             heartbeat_interval: self.heartbeat_interval,
