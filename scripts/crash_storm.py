@@ -1,9 +1,11 @@
 #!/usr/bin/env python3
 """Crash storm: 100 jobs, the server killed with SIGKILL at 5 random moments while fits run.
 
-    cargo build --release && python3 scripts/crash_storm.py [--jobs 100] [--kills 5] [--seed 1]
+    cargo build --release && python3 scripts/crash_storm.py [--jobs 100] [--kills 5] [--seed 1] [--shared]
 
-Starts `lgsf serve` (default backend: SQLite and a local directory) with `--workers 2`,
+Starts `lgsf serve` (default backend: SQLite and a local directory) with `--workers 2` and
+`--max-attempts 10` (kills seconds apart can hit the same job more than the default 3
+times; the claim is that no job is lost or finished twice, not that attempts are free),
 submits the jobs (2,000-point spheres, `tiny` preset, 300 steps, normals and mesh), and at
 5 random moments while fits run kills the server with SIGKILL and restarts it on the same
 data directory. Meanwhile a reader downloads `normals.ply` and `summary.json` of every job
@@ -11,7 +13,10 @@ it sees succeed, twice at different times, and checks each is whole (the PLY hea
 vertex count is the job's point count and the body is a whole number of rows; the summary
 parses and names the same count) and identical both times. At the end every job must
 have succeeded exactly once: one `succeeded` attempt in its history, the others `lost`.
-Prints one summary line; exits non-zero on any violation.
+Prints one summary line; exits non-zero on any violation. With `--shared` the server runs
+on a fresh PostgreSQL database and S3 bucket (after `source scripts/test-services.sh`),
+where a restarted host rescues the dead one's jobs by their stale heartbeats (`--stale-after
+4s`) rather than at start-up.
 """
 import argparse
 import json
@@ -29,6 +34,8 @@ import urllib.error
 import urllib.request
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from queue_bench import shared_backend  # noqa: E402
 PARAMS = json.dumps({"preset": "tiny", "max_iter": 300, "warm_up": 10, "tasks": ["normals", "mesh"]})
 
 
@@ -53,15 +60,17 @@ def request(method, url, body=None, headers=None, timeout=30):
 
 
 class Server:
-    def __init__(self, lgsf, data_dir, port):
+    def __init__(self, lgsf, data_dir, port, flags, env):
         self.lgsf, self.data_dir, self.base = lgsf, data_dir, f"http://127.0.0.1:{port}"
         self.port, self.proc, self.starts = port, None, 0
+        self.flags, self.env = flags, {**os.environ, **env}
 
     def start(self):
         log = open(os.path.join(self.data_dir, f"log-{self.starts}.txt"), "w")
         self.proc = subprocess.Popen([self.lgsf, "serve", "--listen", f"127.0.0.1:{self.port}", "--data-dir",
                                       self.data_dir, "--workers", "2", "--threads-per-job", "1",
-                                      "--progress-interval", "200ms"], stderr=log, stdout=subprocess.DEVNULL)
+                                      "--progress-interval", "200ms", "--max-attempts", "10", *self.flags],
+                                     stderr=log, stdout=subprocess.DEVNULL, env=self.env)
         self.starts += 1
         deadline = time.time() + 30
         while time.time() < deadline:
@@ -115,10 +124,14 @@ def main():
     parser.add_argument("--points", type=int, default=2000)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--port", type=int, default=18731)
+    parser.add_argument("--shared", action="store_true", help="PostgreSQL + S3 instead of SQLite")
     args = parser.parse_args()
     rng = random.Random(args.seed)
     data_dir = tempfile.mkdtemp(prefix="lgsf-storm-")
-    server = Server(args.lgsf, data_dir, args.port)
+    flags, env = shared_backend() if args.shared else ([], {})
+    if args.shared:
+        flags += ["--heartbeat-interval", "1s", "--stale-after", "4s"]
+    server = Server(args.lgsf, data_dir, args.port, flags, env)
     server.start()
     started = time.time()
     ids = [submit(server.base, sphere(args.points, i), f"storm-{args.seed}-{i}") for i in range(args.jobs)]
@@ -163,9 +176,9 @@ def main():
         server.start()
 
     deadline = time.time() + 900
-    while True:
-        status, text = request("GET", server.base + "/jobs?status=succeeded&limit=1000")
-        if len(json.loads(text)["jobs"]) == args.jobs or time.time() > deadline:
+    while time.time() < deadline:
+        status, text = request("GET", server.base + "/jobs?limit=1000")
+        if all(job["status"] in ("succeeded", "failed", "canceled") for job in json.loads(text)["jobs"]):
             break
         time.sleep(0.5)
     time.sleep(1)
