@@ -84,16 +84,23 @@ pub enum Role {
 impl FromStr for Role {
     type Err = ConfigError;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s {
-            "all" => Ok(Self::All),
-            "api" => Ok(Self::Api),
-            "worker" => Ok(Self::Worker),
-            _ => Err(ConfigError(format!("role must be api, worker or all, got `{s}`"))),
-        }
+        [Self::All, Self::Api, Self::Worker]
+            .into_iter()
+            .find(|role| role.as_str() == s)
+            .ok_or_else(|| ConfigError(format!("role must be api, worker or all, got `{s}`")))
     }
 }
 
 impl Role {
+    /// The name used in flags, settings and logs.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::All => "all",
+            Self::Api => "api",
+            Self::Worker => "worker",
+        }
+    }
+
     /// True when this process serves the job API.
     pub fn serves_api(self) -> bool {
         self != Self::Worker
@@ -278,7 +285,7 @@ impl ServerConfig {
             return fail("workers must be at least 1".into());
         }
         if self.role != Role::All && !self.database.is_shared() {
-            let role = if self.role == Role::Api { "api" } else { "worker" };
+            let role = self.role.as_str();
             return fail(format!(
                 "role {role} shares the queue with other processes: it needs a postgres:// database_url (SQLite serves one process, role all)"
             ));

@@ -174,7 +174,7 @@ impl Server {
         }
         tracing::info!(
             addr = %listener.local_addr()?,
-            role = ?state.config.role,
+            role = state.config.role.as_str(),
             workers = state.workers(),
             threads_per_job = state.config.threads_per_job,
             data_dir = %state.config.data_dir.display(),

@@ -90,18 +90,32 @@ enum RunError {
     Failed(String),
 }
 
-/// The files a fit needs, fetched before it starts.
+/// What a fit needs, resolved and fetched before it starts.
 struct JobFiles {
     workspace: Workspace,
-    /// The stored field the job starts from, if it was given one.
-    init: Option<bytes::Bytes>,
+    /// The job's fit configuration, from its params.
+    config: lgsf_fit::FitConfig,
+    /// The stored field the job starts from, with the job it came from.
+    init: Option<(String, bytes::Bytes)>,
 }
 
-/// Fetches the input and the initial field of the attempt `row` holds.
+/// Resolves the params of the attempt `row` holds and fetches its input and, when the
+/// params ask for one, its initial field.
 async fn fetch(state: &AppState, row: &JobRow) -> Result<JobFiles, String> {
+    let params: serde_json::Value = serde_json::from_str(&row.params).map_err(|e| e.to_string())?;
+    let (config, init_from) = crate::api::job_config(&params)?;
     let workspace = state.artifacts.workspace(&row.id, row.attempt).await.map_err(|e| format!("reading the job's input: {e}"))?;
-    let init = state.artifacts.init_field(&row.id).await.map_err(|e| format!("reading the job's initial field: {e}"))?;
-    Ok(JobFiles { workspace, init })
+    let init = match init_from {
+        Some(source) => {
+            let stored = state.artifacts.init_field(&row.id).await.map_err(|e| format!("reading the job's initial field: {e}"))?;
+            let bytes = stored.ok_or_else(|| {
+                format!("the field this job starts from (of job {source}) cannot be read: it was not stored with the job")
+            })?;
+            Some((source, bytes))
+        }
+        None => None,
+    };
+    Ok(JobFiles { workspace, config, init })
 }
 
 /// Loads the cloud, fits it and writes the artifacts (blocking).
@@ -112,16 +126,13 @@ fn execute(
     progress: &(dyn Fn(&Progress) + Sync),
     cancel: &CancelToken,
 ) -> Result<Vec<lgsf_fit::Artifact>, RunError> {
-    let params: serde_json::Value = serde_json::from_str(&row.params).map_err(|e| RunError::Failed(e.to_string()))?;
-    let (mut config, init_from) = crate::api::job_config(&params).map_err(RunError::Failed)?;
-    let init = match init_from {
-        Some(source) => {
-            let unreadable = |why: String| RunError::Failed(format!("the field this job starts from (of job {source}) cannot be read: {why}"));
-            let bytes = files.init.as_ref().ok_or_else(|| unreadable("it was not stored with the job".into()))?;
-            Some(lgsf_fit::field_from_bytes(bytes).map_err(|e| unreadable(e.to_string()))?)
-        }
+    let init = match &files.init {
+        Some((source, bytes)) => Some(lgsf_fit::field_from_bytes(bytes).map_err(|e| {
+            RunError::Failed(format!("the field this job starts from (of job {source}) cannot be read: {e}"))
+        })?),
         None => None,
     };
+    let mut config = files.config.clone();
     config.threads = state.config.threads_per_job;
     if config.time_budget_s.is_none() {
         config.time_budget_s = state.config.default_time_budget.map(|d| d.as_secs_f64());
