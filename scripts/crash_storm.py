@@ -30,12 +30,10 @@ import sys
 import tempfile
 import threading
 import time
-import urllib.error
-import urllib.request
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from queue_bench import shared_backend  # noqa: E402
+from queue_bench import multipart, request, shared_backend  # noqa: E402
 PARAMS = json.dumps({"preset": "tiny", "max_iter": 300, "warm_up": 10, "tasks": ["normals", "mesh"]})
 
 
@@ -48,15 +46,6 @@ def sphere(n, seed):
         r = math.sqrt(1 - z * z) * rng.uniform(0.995, 1.005)
         rows.append(f"{r * math.cos(phi):.6f} {r * math.sin(phi):.6f} {z:.6f}")
     return ("\n".join(rows) + "\n").encode()
-
-
-def request(method, url, body=None, headers=None, timeout=30):
-    req = urllib.request.Request(url, data=body, method=method, headers=headers or {})
-    try:
-        with urllib.request.urlopen(req, timeout=timeout) as response:
-            return response.status, response.read()
-    except urllib.error.HTTPError as e:
-        return e.code, e.read()
 
 
 class Server:
@@ -88,10 +77,8 @@ class Server:
 
 
 def submit(base, data, key):
-    boundary = "storm" + key
-    body = (f"--{boundary}\r\nContent-Disposition: form-data; name=\"file\"; filename=\"s.xyz\"\r\n\r\n").encode() + data
-    body += f"\r\n--{boundary}\r\nContent-Disposition: form-data; name=\"params\"\r\n\r\n{PARAMS}\r\n--{boundary}--\r\n".encode()
-    headers = {"Content-Type": f"multipart/form-data; boundary={boundary}", "Idempotency-Key": key}
+    body, content_type = multipart(data, PARAMS)
+    headers = {"Content-Type": content_type, "Idempotency-Key": key}
     while True:  # a kill may land mid-upload: the same key makes the retry safe
         try:
             status, text = request("POST", base + "/jobs", body, headers)

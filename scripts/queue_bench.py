@@ -47,20 +47,26 @@ def cloud(n=300, seed=0):
     return ("\n".join(lines) + "\n").encode()
 
 
-def request(method, url, body=None, headers=None):
+def request(method, url, body=None, headers=None, timeout=60):
     req = urllib.request.Request(url, data=body, method=method, headers=headers or {})
     try:
-        with urllib.request.urlopen(req, timeout=60) as response:
+        with urllib.request.urlopen(req, timeout=timeout) as response:
             return response.status, response.read()
     except urllib.error.HTTPError as e:
         return e.code, e.read()
 
 
-def submit(base, data):
-    boundary = "lgsfbench" + str(random.random())[2:]
+def multipart(data, params):
+    """A `POST /jobs` body of an XYZ file and params, and its Content-Type."""
+    boundary = "lgsf" + str(random.random())[2:]
     body = (f"--{boundary}\r\nContent-Disposition: form-data; name=\"file\"; filename=\"c.xyz\"\r\n\r\n").encode() + data
-    body += f"\r\n--{boundary}\r\nContent-Disposition: form-data; name=\"params\"\r\n\r\n{PARAMS}\r\n--{boundary}--\r\n".encode()
-    status, text = request("POST", base + "/jobs", body, {"Content-Type": f"multipart/form-data; boundary={boundary}"})
+    body += f"\r\n--{boundary}\r\nContent-Disposition: form-data; name=\"params\"\r\n\r\n{params}\r\n--{boundary}--\r\n".encode()
+    return body, f"multipart/form-data; boundary={boundary}"
+
+
+def submit(base, data):
+    body, content_type = multipart(data, PARAMS)
+    status, text = request("POST", base + "/jobs", body, {"Content-Type": content_type})
     assert status == 202, (status, text)
     return json.loads(text)["id"]
 
