@@ -18,6 +18,11 @@ security:
 tags:
   - name: jobs
   - name: operations
+  - name: dashboard
+    description: >-
+      The browser dashboard. Its page and assets hold no job data and answer without a
+      token; the page reads every job through the API above with the token the tab was
+      given (sent as `Authorization: Bearer`, events too, read with fetch).
 paths:
   /jobs:
     post:
@@ -211,7 +216,7 @@ paths:
         required: true
         schema:
           type: string
-          enum: [normals.ply, denoised.ply, mesh.ply, mesh.obj, field.safetensors, summary.json]
+          enum: [normals.ply, denoised.ply, mesh.ply, mesh.obj, field.safetensors, summary.json, preview.ply]
     get:
       tags: [jobs]
       operationId: getResult
@@ -236,7 +241,11 @@ paths:
         stop_reason and convergence checks). field.safetensors is the fitted field (float32
         tensors layer{l}.weight and layer{l}.bias; its metadata holds the format lgsf-field,
         the version, the architecture, the normalization of the cloud and its source), which
-        another job can start from with `init_from`.
+        another job can start from with `init_from`. preview.ply is what the dashboard's 3D
+        view loads instead of a whole cloud: binary little-endian PLY, float32 x y z nx ny nz
+        and a uchar vertex property layer, with at most 60,000 points of the input cloud and
+        their normals (layer 0, evenly spread over the input order) followed by at most
+        60,000 points of the denoised cloud (layer 1, only with the denoise task).
       responses:
         '200':
           description: The file.
@@ -289,6 +298,63 @@ paths:
           content:
             application/yaml:
               schema: {type: string}
+  /:
+    get:
+      tags: [dashboard]
+      operationId: dashboard
+      summary: The dashboard's job list and upload form (an HTML page).
+      security: [{}]
+      responses:
+        '200':
+          description: The page, revalidated on every load (Cache-Control no-cache).
+          content:
+            text/html:
+              schema: {type: string}
+  /ui/jobs/{id}:
+    parameters:
+      - {$ref: '#/components/parameters/JobId'}
+    get:
+      tags: [dashboard]
+      operationId: dashboardJob
+      summary: The dashboard's page of one job (the same HTML page; the job is read through the API).
+      security: [{}]
+      responses:
+        '200':
+          description: The page.
+          content:
+            text/html:
+              schema: {type: string}
+  /ui/{version}/{file}:
+    parameters:
+      - name: version
+        in: path
+        required: true
+        description: The assets' content version, as the page names it.
+        schema: {type: string}
+      - name: file
+        in: path
+        required: true
+        schema: {type: string}
+    get:
+      tags: [dashboard]
+      operationId: dashboardAsset
+      summary: A module, the stylesheet or a file of the vendored three.js.
+      description: >-
+        Under the current version cached for a year (immutable), under another revalidated;
+        an ETag answers If-None-Match with 304.
+      security: [{}]
+      responses:
+        '200':
+          description: The file.
+          content:
+            text/javascript:
+              schema: {type: string}
+            text/css:
+              schema: {type: string}
+            text/plain:
+              schema: {type: string}
+        '304': {description: Not modified (If-None-Match matched the ETag).}
+        '404': {$ref: '#/components/responses/Problem'}
 components:
   securitySchemes:
     bearer:
@@ -377,6 +443,7 @@ components:
         mesh_obj: {type: string}
         field: {type: string}
         summary: {type: string}
+        preview: {type: string}
     Job:
       type: object
       required: [id, status, attempt, max_attempts, params, input, progress, error, cancel_requested,

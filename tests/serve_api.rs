@@ -91,6 +91,12 @@ fn upload_poll_events_and_download_every_result(backend: &Backend) {
     assert_eq!(denoised.len(), 2000);
     let mesh = lgsf_io::read_mesh_ply(&fetch("mesh")).unwrap();
     assert!(!mesh.faces.is_empty());
+    let preview = lgsf_io::read_point_cloud(&fetch("preview")).unwrap();
+    let layer = preview.extra.iter().find(|p| p.name == "layer").expect("preview.ply has a layer property");
+    let lgsf_io::PropertyValues::U8(layer) = &layer.values else { panic!("layer is uchar") };
+    assert_eq!((layer.iter().filter(|&&l| l == 0).count(), layer.iter().filter(|&&l| l == 1).count()), (2000, 2000));
+    assert_eq!(preview.positions[..2000], normals.positions[..], "the input layer is the input cloud");
+    assert_eq!(preview.normals.as_ref().unwrap()[..2000], n[..], "with its normals");
     let summary: Value = serde_json::from_slice(&std::fs::read(fetch("summary")).unwrap()).unwrap();
     assert_eq!(summary["input_points"], 2000);
     assert_eq!((summary["steps_run"].as_u64(), summary["stop_reason"].as_str()), (Some(60), Some("max_iter")));
@@ -525,11 +531,16 @@ fn tokens_public_bind_and_config_precedence() {
     let (status, body) = spec.check_response("get", "/jobs", client().get(server.url("/jobs")).send().unwrap());
     assert_eq!((status, body["code"].as_str()), (401, Some("unauthorized")));
     // Every route of the contract: without a token, with wrong ones (another, a prefix, a
-    // longer one, another scheme) and with a right one; only /health and /openapi.yaml are open.
+    // longer one, another scheme) and with a right one; only /health, /openapi.yaml and the
+    // dashboard's page and assets (no job data in them) are open.
     let operations = spec.operations();
     assert!(operations.len() >= 9, "{operations:?}");
     for (method, template) in &operations {
-        let path = template.replace("{id}", "01a28723-aea3-7696-80b5-35f873d3b186").replace("{name}", "normals.ply");
+        let path = template
+            .replace("{id}", "01a28723-aea3-7696-80b5-35f873d3b186")
+            .replace("{name}", "normals.ply")
+            .replace("{version}", "0")
+            .replace("{file}", "main.js");
         let request = |token: Option<&str>| {
             let mut request = client().request(method.to_uppercase().parse().unwrap(), server.url(&path));
             if let Some(token) = token {
@@ -537,7 +548,12 @@ fn tokens_public_bind_and_config_precedence() {
             }
             request.send().unwrap().status().as_u16()
         };
-        let open = matches!(template.as_str(), "/health" | "/openapi.yaml");
+        let open = spec.is_public(method, template);
+        assert_eq!(
+            open,
+            matches!(template.as_str(), "/health" | "/openapi.yaml" | "/" | "/ui/jobs/{id}" | "/ui/{version}/{file}"),
+            "{method} {template}: only health, the contract and the dashboard's job-free page and assets are public"
+        );
         for wrong in [None, Some("Bearer gamma"), Some("Bearer alph"), Some("Bearer alphaa"), Some("Basic alpha"), Some("Bearer ")] {
             let status = request(wrong);
             assert_eq!(status == 401, !open, "{method} {template} with {wrong:?}: {status}");
@@ -635,4 +651,46 @@ fn webhook_receives_the_finished_job_and_results_expire(backend: &Backend) {
     let response = client().post(server.url("/jobs")).multipart(form).send().unwrap();
     let body: Value = response.json().unwrap();
     assert_eq!(body["code"], "invalid_webhook");
+}
+
+#[test]
+fn the_dashboard_page_is_hardened_and_its_assets_are_versioned_and_cached() {
+    let _serial = serial();
+    let dir = tempfile::tempdir().unwrap();
+    let server = TestServer::start(dir.path(), &[]);
+    let client = client();
+    for page in ["/", "/ui/jobs/01a28723-aea3-7696-80b5-35f873d3b186"] {
+        let response = client.get(server.url(page)).send().unwrap();
+        assert_eq!(response.status(), 200);
+        let header = |name: &str| response.headers().get(name).map(|v| v.to_str().unwrap().to_owned()).unwrap_or_default();
+        assert!(header("content-type").starts_with("text/html"), "{page}");
+        assert_eq!(header("cache-control"), "no-cache");
+        let csp = header("content-security-policy");
+        assert!(csp.contains("script-src 'self' 'sha256-") && csp.contains("frame-ancestors 'none'") && !csp.contains("unsafe"), "{csp}");
+        assert_eq!(header("x-content-type-options"), "nosniff");
+    }
+    let page = client.get(server.url("/")).send().unwrap().text().unwrap();
+    let module = page.split("src=\"").nth(1).and_then(|s| s.split('"').next()).expect("a module script").to_owned();
+    assert!(module.starts_with("/ui/") && module.ends_with("/main.js"), "{module}");
+    let version = module.split('/').nth(2).unwrap().to_owned();
+
+    let asset = client.get(server.url(&format!("/ui/{version}/three.module.js"))).send().unwrap();
+    assert_eq!(asset.status(), 200);
+    assert_eq!(asset.headers()["content-type"], "text/javascript; charset=utf-8");
+    assert_eq!(asset.headers()["cache-control"], "public, max-age=31536000, immutable");
+    let etag = asset.headers()["etag"].to_str().unwrap().to_owned();
+    assert!(asset.text().unwrap().contains("three.core.js"));
+    let again = client.get(server.url(&format!("/ui/{version}/three.module.js"))).header("if-none-match", &etag).send().unwrap();
+    assert_eq!(again.status(), 304);
+    let zipped = client.get(server.url(&format!("/ui/{version}/three.core.js"))).header("accept-encoding", "gzip").send().unwrap();
+    assert_eq!(zipped.headers()["content-encoding"], "gzip");
+    let length = zipped.bytes().unwrap().len();
+    assert!(length < 600_000, "three.core.js gzipped is {length} bytes");
+    // a page from before an upgrade asks for an old version: today's file, revalidated
+    let old = client.get(server.url("/ui/0123456789abcdef/main.js")).send().unwrap();
+    assert_eq!((old.status().as_u16(), old.headers()["cache-control"].to_str().unwrap()), (200, "no-cache"));
+    let missing = client.get(server.url(&format!("/ui/{version}/nope.js"))).send().unwrap();
+    assert_eq!(missing.status(), 404);
+    let license = client.get(server.url(&format!("/ui/{version}/LICENSE"))).send().unwrap().text().unwrap();
+    assert!(license.contains("three.js authors"), "the vendored license is served");
 }

@@ -4,6 +4,8 @@
 //! helpers (sphere clouds, uploads, polling, SSE reading, OpenAPI response checks).
 #![allow(dead_code)] // each test binary uses a different subset of the helpers
 
+pub mod webdriver;
+
 use serde_json::Value;
 use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
@@ -450,6 +452,11 @@ impl Spec {
                 methods.iter().filter(|m| item.get(**m).is_some()).map(move |m| ((*m).to_owned(), path.clone()))
             })
             .collect()
+    }
+
+    /// True when `method template` needs no token (its `security` is `[{}]`).
+    pub fn is_public(&self, method: &str, template: &str) -> bool {
+        self.doc["paths"][template][method]["security"] == serde_json::json!([{}])
     }
 
     fn resolve<'a>(&'a self, mut v: &'a Value) -> &'a Value {

@@ -36,10 +36,12 @@ pub fn router(state: Arc<AppState>) -> Router {
             .route("/jobs/{id}/results/{name}", get(download));
     }
     let protected = protected.route_layer(middleware::from_fn_with_state(state.clone(), auth));
-    Router::new()
-        .route("/health", get(health))
-        .route("/openapi.yaml", get(openapi))
-        .merge(protected)
+    let mut open = Router::new().route("/health", get(health)).route("/openapi.yaml", get(openapi));
+    if state.config.role.serves_api() {
+        // the dashboard's page and assets hold no job data; it reads jobs through `protected`
+        open = open.merge(crate::ui::routes());
+    }
+    open.merge(protected)
         .fallback(|| async { Problem::new(StatusCode::NOT_FOUND, "not_found", "no such route") })
         .method_not_allowed_fallback(|| async {
             Problem::new(StatusCode::METHOD_NOT_ALLOWED, "method_not_allowed", "method not allowed on this route")

@@ -26,7 +26,8 @@ use std::sync::Arc;
 use tokio::io::AsyncWriteExt as _;
 
 /// Result files a client may download.
-pub const RESULT_FILES: [&str; 6] = ["normals.ply", "denoised.ply", "mesh.ply", "mesh.obj", "field.safetensors", "summary.json"];
+pub const RESULT_FILES: [&str; 7] =
+    ["normals.ply", "denoised.ply", "mesh.ply", "mesh.obj", "field.safetensors", "summary.json", crate::preview::PREVIEW_FILE];
 
 /// Where job files are kept.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -1,6 +1,7 @@
 //! lgsf-server owns the job service: the axum HTTP API (`api`), the job store on SQLite or
 //! PostgreSQL (`store`), the artifact store on a local directory or S3 (`artifacts`), the
-//! worker pool and the maintenance loop (`worker`), live events (`sse`), the relay of
+//! worker pool and the maintenance loop (`worker`), live events (`sse`), the browser
+//! dashboard (`ui`) and the 3D previews it loads (`preview`), the relay of
 //! changes made by other hosts (`relay`), metrics and RFC 9457 errors. It drives the engine
 //! through one call, `lgsf_fit::fit_from`, and knows nothing of the method itself.
 //!
@@ -23,10 +24,12 @@ pub mod config;
 mod intake;
 mod metrics;
 mod ownership;
+mod preview;
 mod problem;
 mod relay;
 mod sse;
 pub mod store;
+mod ui;
 mod worker;
 
 pub use artifacts::StoreUrl;

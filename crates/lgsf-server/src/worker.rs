@@ -143,8 +143,12 @@ fn execute(
         FitError::Canceled => RunError::Canceled,
         other => RunError::Failed(other.to_string()),
     })?;
-    lgsf_fit::write_artifacts(&cloud, &output, &format!("job {}", row.id), &files.workspace.results)
-        .map_err(|e| RunError::Failed(format!("writing results: {e}")))
+    let results = &files.workspace.results;
+    let written = lgsf_fit::write_artifacts(&cloud, &output, &format!("job {}", row.id), results).and_then(|mut written| {
+        written.push(crate::preview::write_preview(&cloud, &output, results)?);
+        Ok(written)
+    });
+    written.map_err(|e| RunError::Failed(format!("writing results: {e}")))
 }
 
 async fn run_job(state: &Arc<AppState>, row: JobRow, token: &str) {

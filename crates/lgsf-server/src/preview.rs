@@ -1,0 +1,99 @@
+//! `preview.ply`, the small copy of a job's clouds that the dashboard's 3D view loads: at
+//! most [`MAX_LAYER_POINTS`] points of the input cloud with their fitted normals (layer 0)
+//! and as many of the denoised cloud with its normals (layer 1), float32, so that a cloud of
+//! millions of points is looked at through a few megabytes.
+
+use lgsf_io::{PointCloud, Precision, PropertyValues, VertexProperty};
+use std::path::Path;
+
+/// The result file's name.
+pub const PREVIEW_FILE: &str = "preview.ply";
+
+/// Points kept of each cloud.
+pub const MAX_LAYER_POINTS: usize = 60_000;
+
+/// The vertex property telling the layers apart: 0 input, 1 denoised.
+pub const LAYER_PROPERTY: &str = "layer";
+
+/// At most `keep` indices of `0..n`, evenly spread over the input order, ascending.
+fn evenly_spread(n: usize, keep: usize) -> Vec<usize> {
+    if n <= keep {
+        return (0..n).collect();
+    }
+    (0..keep).map(|j| j * n / keep).collect()
+}
+
+/// The preview cloud of a fit: the input `positions` with their `normals`, then the
+/// `denoised` cloud if there is one, each cut to [`MAX_LAYER_POINTS`].
+pub fn preview_cloud(positions: &[[f64; 3]], normals: &[[f32; 3]], denoised: Option<&PointCloud>) -> PointCloud {
+    let mut cloud = PointCloud { precision: Precision::F32, ..PointCloud::default() };
+    let (mut kept_normals, mut layers) = (Vec::new(), Vec::new());
+    let mut add = |points: &[[f64; 3]], directions: Option<&[[f32; 3]]>, layer: u8| {
+        for i in evenly_spread(points.len(), MAX_LAYER_POINTS) {
+            cloud.positions.push(points[i]);
+            kept_normals.push(directions.and_then(|d| d.get(i).copied()).unwrap_or([0.0; 3]));
+            layers.push(layer);
+        }
+    };
+    add(positions, Some(normals), 0);
+    if let Some(denoised) = denoised {
+        add(&denoised.positions, denoised.normals.as_deref(), 1);
+    }
+    cloud.normals = Some(kept_normals);
+    cloud.extra.push(VertexProperty { name: LAYER_PROPERTY.to_owned(), values: PropertyValues::U8(layers) });
+    cloud
+}
+
+/// Writes `preview.ply` of a fit into `dir`; returns the artifact to list with the results.
+pub fn write_preview(input: &PointCloud, output: &lgsf_fit::FitOutput, dir: &Path) -> std::io::Result<lgsf_fit::Artifact> {
+    let cloud = preview_cloud(&input.positions, &output.normals, output.denoised.as_ref());
+    let path = dir.join(PREVIEW_FILE);
+    lgsf_io::write_atomically(&path, |w| lgsf_io::write_point_cloud_ply(w, &cloud, lgsf_io::PlyEncoding::BinaryLittleEndian))?;
+    Ok(lgsf_fit::Artifact { name: PREVIEW_FILE.to_owned(), bytes: std::fs::metadata(&path)?.len() })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn evenly_spread_keeps_all_of_a_small_cloud_and_spreads_over_a_big_one() {
+        assert_eq!(evenly_spread(3, 10), vec![0, 1, 2]);
+        assert_eq!(evenly_spread(10, 5), vec![0, 2, 4, 6, 8]);
+        let picked = evenly_spread(1_000_003, 1000);
+        assert_eq!(picked.len(), 1000);
+        assert!(picked.windows(2).all(|w| w[1] > w[0] && w[1] - w[0] <= 1001));
+        assert!(*picked.last().unwrap() >= 1_000_003 - 1001);
+    }
+
+    #[test]
+    fn the_preview_holds_both_layers_with_their_normals_and_reads_back() {
+        let positions: Vec<[f64; 3]> = (0..100_000).map(|i| [f64::from(i), 0.0, 1.0]).collect();
+        let normals = vec![[0.0f32, 0.0, 1.0]; positions.len()];
+        let denoised = PointCloud {
+            positions: vec![[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]],
+            normals: Some(vec![[1.0, 0.0, 0.0]; 2]),
+            ..PointCloud::default()
+        };
+        let cloud = preview_cloud(&positions, &normals, Some(&denoised));
+        let mut bytes = Vec::new();
+        lgsf_io::write_point_cloud_ply(&mut bytes, &cloud, lgsf_io::PlyEncoding::BinaryLittleEndian).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("p.ply"), &bytes).unwrap();
+        let back = lgsf_io::read_point_cloud(&dir.path().join("p.ply")).unwrap();
+        assert_eq!(back.len(), MAX_LAYER_POINTS + 2);
+        let layers = back.extra.iter().find(|p| p.name == LAYER_PROPERTY).expect("layer property");
+        let PropertyValues::U8(layers) = &layers.values else { panic!("layer is uchar") };
+        assert_eq!(layers.iter().filter(|&&l| l == 0).count(), MAX_LAYER_POINTS);
+        assert_eq!(&layers[MAX_LAYER_POINTS..], &[1, 1]);
+        let back_normals = back.normals.unwrap();
+        assert_eq!(back_normals[0], [0.0, 0.0, 1.0]);
+        assert_eq!(back_normals[MAX_LAYER_POINTS + 1], [1.0, 0.0, 0.0]);
+        assert_eq!(back.positions[MAX_LAYER_POINTS], [1.0, 2.0, 3.0]);
+        // every kept input point is an input point, spread to the end of the cloud
+        assert!(back.positions[..MAX_LAYER_POINTS].iter().all(|p| p[0].fract() == 0.0 && p[2] == 1.0));
+        assert!(back.positions[MAX_LAYER_POINTS - 1][0] > 99_000.0);
+        // float32: 3 positions + 3 normals + 1 layer byte per point, after the header
+        assert!(bytes.len() < (MAX_LAYER_POINTS + 2) * 25 + 400);
+    }
+}
