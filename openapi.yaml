@@ -195,7 +195,7 @@ paths:
       description: |
         Events, each with an `id` (the job's event sequence number): `snapshot` (the whole
         job, first, unless `Last-Event-ID` is current), `status` (`{id, status, attempt,
-        cancel_requested}` on each transition), `progress` (a Progress object, at most every
+        cancel_requested, started_at, error}` on each transition), `progress` (a Progress object, at most every
         progress interval), and a final `completed`, `failed` or `canceled` event with the
         whole job, after which the stream ends. Comments keep the connection alive.
       responses:
@@ -245,7 +245,9 @@ paths:
         view loads instead of a whole cloud: binary little-endian PLY, float32 x y z nx ny nz
         and a uchar vertex property layer, with at most 60,000 points of the input cloud and
         their normals (layer 0, evenly spread over the input order) followed by at most
-        60,000 points of the denoised cloud (layer 1, only with the denoise task).
+        60,000 points of the denoised cloud (layer 1, only with the denoise task), centered:
+        the header's `comment offset X Y Z` is what to add to get input coordinates back
+        (float32 keeps georeferenced clouds exact only near the origin).
       responses:
         '200':
           description: The file.
@@ -444,10 +446,14 @@ components:
         field: {type: string}
         summary: {type: string}
         preview: {type: string}
+    ResultBytes:
+      type: object
+      description: The size in bytes of each result file, by the same keys as results.
+      additionalProperties: {type: [integer, 'null']}
     Job:
       type: object
       required: [id, status, attempt, max_attempts, params, input, progress, error, cancel_requested,
-                 webhook, enqueued_at, started_at, finished_at, results]
+                 webhook, enqueued_at, started_at, finished_at, results, result_bytes]
       additionalProperties: false
       properties:
         id: {type: string, description: UUIDv7}
@@ -474,6 +480,7 @@ components:
         started_at: {type: [string, 'null'], format: date-time, description: Start of the latest attempt.}
         finished_at: {type: [string, 'null'], format: date-time}
         results: {$ref: '#/components/schemas/Results'}
+        result_bytes: {$ref: '#/components/schemas/ResultBytes'}
         attempts:
           type: array
           description: Ended attempts (GET /jobs/{id} only), the error history of a job.

@@ -91,12 +91,22 @@ fn upload_poll_events_and_download_every_result(backend: &Backend) {
     assert_eq!(denoised.len(), 2000);
     let mesh = lgsf_io::read_mesh_ply(&fetch("mesh")).unwrap();
     assert!(!mesh.faces.is_empty());
-    let preview = lgsf_io::read_point_cloud(&fetch("preview")).unwrap();
+    let preview_path = fetch("preview");
+    let header = String::from_utf8_lossy(&std::fs::read(&preview_path).unwrap()[..300]).into_owned();
+    let offset: Vec<f64> = header
+        .lines()
+        .find_map(|l| l.strip_prefix("comment offset "))
+        .expect("preview.ply records its offset")
+        .split(' ')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    let preview = lgsf_io::read_point_cloud(&preview_path).unwrap();
     let layer = preview.extra.iter().find(|p| p.name == "layer").expect("preview.ply has a layer property");
     let lgsf_io::PropertyValues::U8(layer) = &layer.values else { panic!("layer is uchar") };
     assert_eq!((layer.iter().filter(|&&l| l == 0).count(), layer.iter().filter(|&&l| l == 1).count()), (2000, 2000));
-    assert_eq!(preview.positions[..2000], normals.positions[..], "the input layer is the input cloud");
-    assert_eq!(preview.normals.as_ref().unwrap()[..2000], n[..], "with its normals");
+    let moved = preview.positions[..2000].iter().zip(&normals.positions).all(|(p, q)| (0..3).all(|a| (p[a] + offset[a] - q[a]).abs() < 1e-5));
+    assert!(moved, "the input layer is the input cloud, moved by minus the offset {offset:?}");
+    assert!(preview.normals.as_ref().unwrap()[..2000] == n[..], "with its normals");
     let summary: Value = serde_json::from_slice(&std::fs::read(fetch("summary")).unwrap()).unwrap();
     assert_eq!(summary["input_points"], 2000);
     assert_eq!((summary["steps_run"].as_u64(), summary["stop_reason"].as_str()), (Some(60), Some("max_iter")));

@@ -10,7 +10,7 @@
 mod common;
 
 use common::webdriver::Browser;
-use common::{client, get_job, serial, sphere_ply, submit_ok, tiny, wait_running, wait_status, TestServer};
+use common::{client, get_job, serial, sphere_ply, submit, submit_ok, tiny, wait_running, TestServer};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
@@ -83,11 +83,40 @@ fn unlabeled(browser: &Browser) -> serde_json::Value {
 fn check_basics(browser: &Browser, page: &str, shot: &str) {
     assert_eq!(unlabeled(browser), serde_json::json!([]), "{page} has unlabelled controls");
     browser.resize(390, 844);
-    std::thread::sleep(Duration::from_millis(300));
+    let started = Instant::now();
+    while browser.execute("return window.innerWidth", &[]).as_i64().is_none_or(|w| w > 400) {
+        assert!(started.elapsed() < MINUTE, "the window did not narrow");
+        std::thread::sleep(Duration::from_millis(50));
+    }
     let overflow = browser.execute("return document.documentElement.scrollWidth - document.documentElement.clientWidth", &[]);
     assert!(overflow.as_i64().is_some_and(|o| o <= 0), "{page} is wider than a phone by {overflow} px");
     keep_screenshot(shot, &browser.screenshot());
     browser.resize(1280, 1000);
+}
+
+/// Waits until the 3D view has drawn a frame after the one counted `frames`.
+fn wait_for_frame(browser: &Browser, frames: &str) {
+    let started = Instant::now();
+    let script = "return document.getElementById('view-canvas')?.dataset.frames";
+    while browser.execute(script, &[]).as_str() == Some(frames) {
+        assert!(started.elapsed() < MINUTE, "the 3D view drew no new frame");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// Waits for `count` different texts of the progress bar inside `scope` (it moves live).
+fn progress_texts(browser: &Browser, scope: &str, count: usize) -> Vec<String> {
+    let script = "return document.querySelector(arguments[0] + ' [role=progressbar]')?.getAttribute('aria-valuetext')";
+    let selector = serde_json::json!(scope);
+    let (started, mut texts) = (Instant::now(), Vec::<String>::new());
+    while texts.len() < count {
+        assert!(started.elapsed() < MINUTE, "the progress in {scope} did not move: {texts:?}");
+        if let Some(text) = browser.execute(script, &[selector.clone()]).as_str().filter(|t| !texts.iter().any(|s| s == t)) {
+            texts.push(text.to_owned());
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    texts
 }
 
 #[test]
@@ -136,9 +165,14 @@ fn upload_watch_view_and_download_in_a_real_browser() {
     assert_eq!(job["params"]["preset"], "tiny");
     assert_eq!(job["params"]["tasks"], serde_json::json!(["normals", "denoise", "mesh"]));
     let mut seen = std::collections::BTreeSet::new();
-    while status_badge(&browser) != "succeeded" {
+    loop {
+        let status = status_badge(&browser);
+        if status == "succeeded" {
+            break;
+        }
+        assert!(!matches!(status.as_str(), "failed" | "canceled"), "the job {status}:\n{}", browser.body_text());
         assert!(started.elapsed() < 3 * MINUTE, "the job did not succeed on the page:\n{}", browser.body_text());
-        if status_badge(&browser) == "processing" {
+        if status == "processing" {
             seen.extend(progress_value(&browser).filter(|&v| v < 100));
         }
         std::thread::sleep(Duration::from_millis(50));
@@ -148,21 +182,22 @@ fn upload_watch_view_and_download_in_a_real_browser() {
     assert_eq!(get_job(&server, &id)["status"], "succeeded");
 
     // The 3D view drew the cloud: a screenshot of the canvas is not blank.
-    let canvas = browser.wait_for("#view-canvas[data-drawn]", MINUTE);
+    let canvas = browser.wait_for("#view-canvas[data-drawn][data-frames]", MINUTE);
     assert_eq!(browser.attribute(&canvas, "data-drawn").as_deref(), Some("4000"));
-    std::thread::sleep(Duration::from_millis(500));
     let shot = browser.element_screenshot(&canvas);
     let (share, colors) = drawn(&shot);
     assert!(share > 0.03 && colors >= 20, "the canvas looks blank: {share:.4} of it drawn, {colors} colors");
+    let frames = browser.attribute(&canvas, "data-frames").unwrap();
     browser.click(&browser.wait_for("#show-mesh", MINUTE));
-    std::thread::sleep(Duration::from_millis(500));
+    wait_for_frame(&browser, &frames);
     let (with_mesh, _) = drawn(&browser.element_screenshot(&canvas));
     assert!(with_mesh > share * 1.2, "the mesh did not draw: {with_mesh:.4} against {share:.4}");
     let view = browser.element_screenshot(&canvas);
     keep_screenshot("dashboard-view.png", &view);
     // the keyboard moves the view too (arrow keys pan)
+    let frames = browser.attribute(&canvas, "data-frames").unwrap();
     browser.type_into(&canvas, "\u{E013}\u{E013}\u{E013}");
-    std::thread::sleep(Duration::from_millis(500));
+    wait_for_frame(&browser, &frames);
     assert_ne!(browser.element_screenshot(&canvas), view, "the arrow keys did not move the view");
     check_basics(&browser, "the job page", "dashboard-phone-job.png");
     assert!(browser.body_text().contains("Noise ratio"), "no summary shown");
@@ -174,17 +209,37 @@ fn upload_watch_view_and_download_in_a_real_browser() {
     let expected = client().get(server.url(&format!("/jobs/{id}/results/normals.ply"))).send().unwrap().bytes().unwrap();
     assert_eq!(downloaded(&browser, "normals.ply"), expected.to_vec());
 
-    if std::env::var_os("LGSF_SCREENSHOTS_DIR").is_some() {
-        let running = submit_ok(&server, sphere_ply(2000, 3), &tiny(10_000_000, &["normals"]));
-        let running = running["id"].as_str().unwrap().to_owned();
-        wait_running(&server, &running);
-        browser.goto(&server.url("/"));
-        browser.wait_for(&format!("tr[data-job='{running}'] [aria-valuenow]"), MINUTE);
-        std::thread::sleep(Duration::from_secs(2));
-        keep_screenshot("dashboard-list.png", &browser.screenshot());
-        client().post(server.url(&format!("/jobs/{running}/cancel"))).send().unwrap();
-        wait_status(&server, &running, "canceled", MINUTE);
+    // The list: a running job's progress moves live; paging, cancel, the filter, delete.
+    let long = submit_ok(&server, sphere_ply(2000, 3), &tiny(10_000_000, &["normals"]))["id"].as_str().unwrap().to_owned();
+    wait_running(&server, &long);
+    browser.goto(&server.url("/"));
+    let texts = progress_texts(&browser, &format!("tr[data-job='{long}']"), 3);
+    assert!(texts.iter().all(|t| t.starts_with("fitting")), "{texts:?}");
+    keep_screenshot("dashboard-list.png", &browser.screenshot());
+    browser.goto(&server.url("/?limit=1"));
+    browser.wait_for(&format!("tr[data-job='{long}']"), MINUTE);
+    browser.click(&browser.wait_for(".pager button:nth-child(2)", MINUTE));
+    browser.wait_for(&format!("tr[data-job='{id}']"), MINUTE);
+    assert_eq!(browser.find_all("tr[data-job]").len(), 1, "one job a page");
+    browser.click(&browser.wait_for(".pager button:nth-child(1)", MINUTE));
+    browser.click(&browser.wait_for(&format!("tr[data-job='{long}'] button[aria-label^=Cancel]"), MINUTE));
+    browser.wait_for(&format!("tr[data-job='{long}'][data-status=canceled]"), MINUTE);
+    browser.goto(&server.url("/"));
+    browser.click(&browser.wait_for("#status-filter option[value=succeeded]", MINUTE));
+    browser.wait_for(&format!("tr[data-job='{id}']"), MINUTE);
+    assert!(browser.find_all(&format!("tr[data-job='{long}']")).is_empty(), "the filter shows a canceled job among the succeeded");
+    browser.click(&browser.wait_for("#status-filter option[value=canceled]", MINUTE));
+    let delete = browser.wait_for(&format!("tr[data-job='{long}'] button[aria-label^=Delete]"), MINUTE);
+    assert!(browser.url().ends_with("/?status=canceled"), "the filter is in the address: {}", browser.url());
+    browser.click(&delete);
+    assert_eq!(browser.text(&delete), "Confirm delete", "delete asks for a second click");
+    browser.click(&delete);
+    let gone = Instant::now();
+    while !browser.find_all(&format!("tr[data-job='{long}']")).is_empty() {
+        assert!(gone.elapsed() < MINUTE, "the deleted job stays in the list");
+        std::thread::sleep(Duration::from_millis(50));
     }
+    assert_eq!(client().get(server.url(&format!("/jobs/{long}"))).send().unwrap().status(), 404);
     drop(server);
 
     // With tokens: the token prompt and no job data, then the job with a right token.
@@ -205,6 +260,14 @@ fn upload_watch_view_and_download_in_a_real_browser() {
     browser.type_into(&browser.wait_for("#token", MINUTE), "open-sesame\n");
     let row = browser.wait_for(&format!("tr[data-job='{id}']"), MINUTE);
     assert!(browser.text(&row).contains("dashboard-cloud.ply"));
+    // the live events carry the token too
+    let auth = [("authorization", "Bearer open-sesame")];
+    let running = submit(&server, sphere_ply(2000, 5), "scan.ply", Some(&tiny(10_000_000, &["normals"])), &auth);
+    let running = running.json::<serde_json::Value>().unwrap()["id"].as_str().unwrap().to_owned();
+    browser.goto(&server.url(&format!("/ui/jobs/{running}")));
+    progress_texts(&browser, ".job-progress", 3);
+    let cancel = client().post(server.url(&format!("/jobs/{running}/cancel"))).header(auth[0].0, auth[0].1).send().unwrap();
+    assert!(cancel.status().is_success());
     browser.goto(&server.url(&format!("/ui/jobs/{id}")));
     browser.wait_for("#view-canvas[data-drawn]", MINUTE);
     std::fs::remove_file(browser.downloads.join("normals.ply")).unwrap();

@@ -559,10 +559,11 @@ impl Spec {
             for (key, value) in obj {
                 match props.and_then(|p| p.get(key)) {
                     Some(s) => self.validate(s, value, &format!("{at}.{key}"), errors),
-                    None if schema.get("additionalProperties") == Some(&Value::Bool(false)) => {
-                        errors.push(format!("{at}: unexpected property `{key}`"))
-                    }
-                    None => {}
+                    None => match schema.get("additionalProperties") {
+                        Some(Value::Bool(false)) => errors.push(format!("{at}: unexpected property `{key}`")),
+                        Some(extra) if extra.is_object() => self.validate(extra, value, &format!("{at}.{key}"), errors),
+                        _ => {}
+                    },
                 }
             }
         }

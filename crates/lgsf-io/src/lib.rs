@@ -27,7 +27,7 @@ mod xyz;
 pub use cloud::{PointCloud, Precision, PropertyValues, Sensors, TriangleMesh, VertexProperty};
 pub use error::{ErrorKind, IoError, Location};
 pub use format::{detect_format, parse_point_cloud, read_point_cloud, read_point_cloud_as, read_point_cloud_named, Format};
-pub use ply::{read_mesh_ply, write_mesh_ply, write_point_cloud_ply, PlyEncoding};
+pub use ply::{read_mesh_ply, write_mesh_ply, write_point_cloud_ply, write_point_cloud_ply_with_comments, PlyEncoding};
 pub use validate::{validate_cloud, MIN_POINTS};
 pub use write::{write_atomically, write_mesh_obj};
 pub use xyz::{read_pcpnet_normals, read_pcpnet_pidx, read_pcpnet_points, read_shape_list};

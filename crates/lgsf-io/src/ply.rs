@@ -1150,23 +1150,31 @@ fn check_cloud(cloud: &PointCloud) -> io::Result<()> {
 /// Writes `cloud` as a PLY file: `x y z` as `float` or `double` per [`PointCloud::precision`],
 /// `nx ny nz` as `float` when the cloud has normals, then the extra properties with their
 /// own names and types. The writer is buffered internally and flushed at the end.
-pub fn write_point_cloud_ply<W: Write>(
+pub fn write_point_cloud_ply<W: Write>(w: W, cloud: &PointCloud, encoding: PlyEncoding) -> io::Result<()> {
+    write_point_cloud_ply_with_comments(w, cloud, encoding, &[])
+}
+
+/// [`write_point_cloud_ply`] with extra header `comment` lines (single lines of text).
+pub fn write_point_cloud_ply_with_comments<W: Write>(
     w: W,
     cloud: &PointCloud,
     encoding: PlyEncoding,
+    comments: &[String],
 ) -> io::Result<()> {
     check_cloud(cloud)?;
+    if comments.iter().any(|c| c.contains(['\n', '\r'])) {
+        return Err(io::Error::new(io::ErrorKind::InvalidInput, "a PLY comment must be one line"));
+    }
     let mut w = BufWriter::with_capacity(1 << 16, w);
     let pos_type = match cloud.precision {
         Precision::F32 => Scalar::F32,
         Precision::F64 => Scalar::F64,
     };
-    write!(
-        w,
-        "ply\nformat {} 1.0\ncomment written by lgsf\nelement vertex {}\n",
-        encoding.header_name(),
-        cloud.len()
-    )?;
+    write!(w, "ply\nformat {} 1.0\ncomment written by lgsf\n", encoding.header_name())?;
+    for comment in comments {
+        writeln!(w, "comment {comment}")?;
+    }
+    writeln!(w, "element vertex {}", cloud.len())?;
     for axis in ["x", "y", "z"] {
         writeln!(w, "property {pos_type} {axis}")?;
     }

@@ -80,7 +80,8 @@ fn accepted(tokens: &[String], presented: &str) -> bool {
     })
 }
 
-fn rfc3339(ms: Option<i64>) -> Value {
+/// Milliseconds since the epoch as an RFC 3339 string, or null.
+pub(crate) fn rfc3339(ms: Option<i64>) -> Value {
     ms.and_then(|ms| time::OffsetDateTime::from_unix_timestamp_nanos(i128::from(ms) * 1_000_000).ok())
         .and_then(|t| t.format(&time::format_description::well_known::Rfc3339).ok())
         .map_or(Value::Null, Value::String)
@@ -89,7 +90,7 @@ fn rfc3339(ms: Option<i64>) -> Value {
 /// The API's JSON for a job; `attempts` (ended attempts) only on `GET /jobs/{id}`.
 pub fn job_json(row: &JobRow, attempts: Option<&[AttemptRow]>) -> Value {
     let parse = |text: Option<&str>| text.and_then(|t| serde_json::from_str::<Value>(t).ok());
-    let mut results = serde_json::Map::new();
+    let (mut results, mut result_bytes) = (serde_json::Map::new(), serde_json::Map::new());
     if row.status() == JobStatus::Succeeded {
         for artifact in parse(row.results.as_deref()).and_then(|v| v.as_array().cloned()).unwrap_or_default() {
             if let Some(name) = artifact.get("name").and_then(Value::as_str) {
@@ -98,6 +99,7 @@ pub fn job_json(row: &JobRow, attempts: Option<&[AttemptRow]>) -> Value {
                     other => other.split('.').next().unwrap_or(other),
                 };
                 results.insert(key.to_owned(), json!(format!("/jobs/{}/results/{name}", row.id)));
+                result_bytes.insert(key.to_owned(), artifact.get("bytes").cloned().unwrap_or(Value::Null));
             }
         }
     }
@@ -122,6 +124,7 @@ pub fn job_json(row: &JobRow, attempts: Option<&[AttemptRow]>) -> Value {
         "started_at": rfc3339(row.started_at),
         "finished_at": rfc3339(row.finished_at),
         "results": results,
+        "result_bytes": result_bytes,
     });
     if let Some(attempts) = attempts {
         job["attempts"] = attempts

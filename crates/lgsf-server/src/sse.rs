@@ -48,8 +48,10 @@ impl JobEvent {
         let data = if status.is_terminal() {
             job_json(row, None)
         } else {
+            let time = crate::api::rfc3339;
             serde_json::json!({"id": row.id, "status": status, "attempt": row.attempt,
-                               "cancel_requested": row.cancel_requested})
+                               "cancel_requested": row.cancel_requested, "started_at": time(row.started_at),
+                               "error": row.error})
         };
         Self { seq: row.event_seq, name, data }
     }

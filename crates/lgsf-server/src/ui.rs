@@ -125,14 +125,18 @@ fn content_type(file: &str) -> &'static str {
 }
 
 /// One asset: cached for a year under the current version, revalidated under another (a
-/// page loaded before an upgrade still gets today's files), 304 when the ETag matches.
+/// page loaded before an upgrade still gets today's files), 304 when the ETag matches
+/// (weakly, as RFC 9110 has If-None-Match compare).
 async fn asset(Path((version, file)): Path<(String, String)>, headers: HeaderMap) -> Response {
     let Some(found) = AppAssets::get(&file).or_else(|| ThreeAssets::get(&file)) else {
         return Problem::new(StatusCode::NOT_FOUND, "not_found", format!("the dashboard has no file `{file}`")).into_response();
     };
-    let etag = format!("\"{}\"", found.metadata.sha256_hash().iter().take(16).map(|b| format!("{b:02x}")).collect::<String>());
+    // weak: the same tag names the file plain and gzipped (the compression layer's choice)
+    let etag = format!("W/\"{}\"", found.metadata.sha256_hash().iter().take(16).map(|b| format!("{b:02x}")).collect::<String>());
     let caching = if version == page_data().version { "public, max-age=31536000, immutable" } else { "no-cache" };
-    let fresh = headers.get(header::IF_NONE_MATCH).and_then(|v| v.to_str().ok()).is_some_and(|v| v.split(',').any(|t| t.trim() == etag));
+    let fresh = headers.get(header::IF_NONE_MATCH).and_then(|v| v.to_str().ok()).is_some_and(|v| {
+        v.split(',').any(|t| t.trim() == "*" || t.trim().trim_start_matches("W/") == etag.trim_start_matches("W/"))
+    });
     let head = [
         (header::ETAG, etag),
         (header::CACHE_CONTROL, caching.to_owned()),

@@ -144,11 +144,14 @@ fn execute(
         other => RunError::Failed(other.to_string()),
     })?;
     let results = &files.workspace.results;
-    let written = lgsf_fit::write_artifacts(&cloud, &output, &format!("job {}", row.id), results).and_then(|mut written| {
-        written.push(crate::preview::write_preview(&cloud, &output, results)?);
-        Ok(written)
-    });
-    written.map_err(|e| RunError::Failed(format!("writing results: {e}")))
+    let mut written = lgsf_fit::write_artifacts(&cloud, &output, &format!("job {}", row.id), results)
+        .map_err(|e| RunError::Failed(format!("writing results: {e}")))?;
+    // the preview serves the dashboard only: without it the job still has its results
+    match crate::preview::write_preview(&cloud, &output, results) {
+        Ok(preview) => written.push(preview),
+        Err(e) => tracing::warn!(error = %e, "writing the dashboard preview failed; the job has none"),
+    }
+    Ok(written)
 }
 
 async fn run_job(state: &Arc<AppState>, row: JobRow, token: &str) {

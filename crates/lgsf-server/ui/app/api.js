@@ -4,6 +4,9 @@
 
 const TOKEN_KEY = 'lgsf.token';
 
+/** The statuses a job ends in. */
+export const TERMINAL = ['succeeded', 'failed', 'canceled'];
+
 /** The token this tab was given, or null. */
 export function token() {
   return sessionStorage.getItem(TOKEN_KEY);
@@ -58,14 +61,6 @@ export async function request(path, { method = 'GET', signal } = {}) {
   return response.status === 204 ? null : response.json();
 }
 
-/** The size in bytes of a result file (a HEAD request), or null if unknown. */
-export async function resultSize(path) {
-  const response = await fetch(path, { method: 'HEAD', headers: headers() });
-  if (!response.ok) return null;
-  const length = Number(response.headers.get('content-length'));
-  return Number.isFinite(length) ? length : null;
-}
-
 /** A result file's bytes, as an ArrayBuffer. */
 export async function resultBytes(path, signal) {
   const response = await fetch(path, { headers: headers(), signal });
@@ -75,7 +70,8 @@ export async function resultBytes(path, signal) {
 
 /**
  * Saves a result file. Without a token the browser downloads the link itself; with one,
- * the file is fetched with the token and handed to the browser as a blob.
+ * the file is fetched with the token and handed to the browser as a blob (held in memory
+ * until saved: for files of gigabytes, use the API with the token instead).
  */
 export async function download(path, name) {
   if (!token()) {
@@ -141,13 +137,16 @@ export function sseParser(onEvent) {
   };
 }
 
-const FINAL_EVENTS = new Set(['completed', 'failed', 'canceled']);
+/** The names of a job's last event. */
+export const FINAL_EVENTS = new Set(['completed', 'failed', 'canceled']);
 
 /**
  * Follows a job's events (GET /jobs/{id}/events) until its final event, reconnecting with
- * Last-Event-ID after a cut; `onEvent(name, data)`. Returns a function that stops it.
+ * Last-Event-ID after a cut; `onEvent(name, data)` for each, `onEnd(error)` once when it
+ * stops by itself (error null after the final event, or the ApiError that ended it: 401,
+ * 404). Returns a function that stops it (then `onEnd` is not called).
  */
-export function followJob(id, onEvent, onError = () => {}) {
+export function followJob(id, onEvent, onEnd = () => {}) {
   const controller = new AbortController();
   let lastId = null;
   let delay = 1000;
@@ -158,7 +157,10 @@ export function followJob(id, onEvent, onError = () => {}) {
         const extra = { Accept: 'text/event-stream' };
         if (lastId !== null) extra['Last-Event-ID'] = lastId;
         const response = await fetch(`/jobs/${encodeURIComponent(id)}/events`, { headers: headers(extra), signal: controller.signal });
-        if (response.status === 204) return;
+        if (response.status === 204) {
+          onEnd(null);
+          return;
+        }
         if (!response.ok) throw await problem(response);
         delay = 1000;
         const parse = sseParser((e) => {
@@ -179,11 +181,14 @@ export function followJob(id, onEvent, onError = () => {}) {
           parse(value);
         }
         reader.cancel().catch(() => {});
-        if (ended) return;
+        if (ended) {
+          onEnd(null);
+          return;
+        }
       } catch (e) {
         if (controller.signal.aborted) return;
         if (e instanceof ApiError && (e.unauthorized || e.status === 404)) {
-          onError(e);
+          onEnd(e);
           return;
         }
       }

@@ -2,10 +2,8 @@
 // the attempt history, stage times and the noise ratio from summary.json, every result to
 // download, and the 3D view of its preview and mesh.
 
-import { ApiError, download, followJob, request, resultBytes, resultSize } from './api.js';
+import { ApiError, FINAL_EVENTS, TERMINAL, download, followJob, request, resultBytes } from './api.js';
 import { between, bytes, count, duration, el, progressBar, statusBadge, svg, when } from './dom.js';
-
-const TERMINAL = ['succeeded', 'failed', 'canceled'];
 const RESULT_LABELS = {
   normals: 'Oriented normals (PLY)',
   denoised: 'Denoised cloud (PLY)',
@@ -19,6 +17,9 @@ const RESULT_LABELS = {
 /** Renders job `id` into `main`; returns its teardown. */
 export function showJob(main, id, unauthorized) {
   const teardowns = [];
+  // set on teardown: work that resolves later must not touch the page or open anything
+  const controller = new AbortController();
+  const { signal } = controller;
   const loss = lossCurve();
   const bar = progressBar('fit progress');
   const header = el('div', { class: 'row' });
@@ -33,21 +34,31 @@ export function showJob(main, id, unauthorized) {
   let finished = false;
 
   const fail = (e) => {
+    if (signal.aborted || e.name === 'AbortError') return null;
     if (e instanceof ApiError && e.unauthorized) return unauthorized();
     error.textContent = e instanceof ApiError && e.status === 404 ? `There is no job ${id} (it may have been deleted or expired).` : e.message;
     error.hidden = false;
     return null;
   };
 
+  // made once: a button rebuilt on every event would lose focus and clicks
+  const title = el('h1', { id: 'job-title' });
+  const cancel = el('button', { type: 'button', onclick: () => act('POST', `/jobs/${encodeURIComponent(id)}/cancel`) }, 'Cancel job');
+  const removeButton = el('button', { type: 'button', class: 'danger', onclick: () => remove() }, 'Delete job');
+  header.append(title, el('div', {}, cancel, removeButton));
+  let confirming = null;
+
   function render(next) {
+    if (signal.aborted) return;
     job = next;
     document.title = `${job.input.name} · ${job.status} · lgsf`;
-    const actions = TERMINAL.includes(job.status)
-      ? el('button', { type: 'button', class: 'danger', onclick: () => remove() }, 'Delete job')
-      : el('button', { type: 'button', disabled: job.cancel_requested, onclick: () => act('POST', `/jobs/${id}/cancel`) }, job.cancel_requested ? 'Cancel requested' : 'Cancel job');
-    header.replaceChildren(el('h1', { id: 'job-title' }, job.input.name, ' ', statusBadge(job.status)), actions);
-    if (!TERMINAL.includes(job.status)) bar.update(job.progress);
-    else bar.update(job.status === 'succeeded' ? { stage: 'done', step: 1, total_steps: 1 } : job.progress);
+    const terminal = TERMINAL.includes(job.status);
+    title.replaceChildren(job.input.name, ' ', statusBadge(job.status));
+    cancel.hidden = terminal;
+    cancel.disabled = Boolean(job.cancel_requested);
+    cancel.textContent = job.cancel_requested ? 'Cancel requested' : 'Cancel job';
+    removeButton.hidden = !terminal;
+    bar.update(job.status === 'succeeded' ? { stage: 'done', step: 1, total_steps: 1 } : job.progress);
     const params = Object.entries(job.params).map(([k, v]) => `${k}: ${JSON.stringify(v)}`).join(', ') || 'defaults';
     facts.replaceChildren(
       ...fact('Job', el('span', { class: 'mono' }, job.id)),
@@ -65,48 +76,67 @@ export function showJob(main, id, unauthorized) {
 
   async function act(method, path) {
     try {
-      await request(path, { method });
-      render(await request(`/jobs/${encodeURIComponent(id)}`));
+      await request(path, { method, signal });
+      render(await request(`/jobs/${encodeURIComponent(id)}`, { signal }));
     } catch (e) {
       fail(e);
     }
   }
 
   async function remove() {
-    try {
-      await request(`/jobs/${encodeURIComponent(id)}`, { method: 'DELETE' });
-      window.history.pushState(null, '', '/');
-      window.dispatchEvent(new PopStateEvent('popstate'));
-    } catch (e) {
-      fail(e);
+    if (!confirming) {
+      removeButton.textContent = 'Confirm delete';
+      confirming = setTimeout(() => {
+        removeButton.textContent = 'Delete job';
+        confirming = null;
+      }, 5000);
+      return;
     }
+    clearTimeout(confirming);
+    try {
+      await request(`/jobs/${encodeURIComponent(id)}`, { method: 'DELETE', signal });
+    } catch (e) {
+      // already gone (deleted elsewhere, or expired) is what was asked for
+      if (!(e instanceof ApiError && e.status === 404)) {
+        fail(e);
+        return;
+      }
+    }
+    window.history.pushState(null, '', '/');
+    window.dispatchEvent(new PopStateEvent('popstate'));
   }
 
   async function finish() {
     if (finished) return;
     finished = true;
     try {
-      render(await request(`/jobs/${encodeURIComponent(id)}`));
+      render(await request(`/jobs/${encodeURIComponent(id)}`, { signal }));
     } catch (e) {
       fail(e);
       return;
     }
+    if (signal.aborted) return;
     live.textContent = `The job ${job.status}.`;
     if (job.status !== 'succeeded') return;
-    renderResults(results, job.results);
+    renderResults(results, job);
     if (job.results.summary) {
       try {
-        renderSummary(summary, await request(job.results.summary));
+        const fitted = await request(job.results.summary, { signal });
+        if (!signal.aborted) renderSummary(summary, fitted);
       } catch (e) {
         fail(e);
       }
     }
+    if (signal.aborted) return;
     if (job.results.preview) {
       viewerCard.hidden = false;
       try {
         const { showViewer } = await import('./viewer.js');
-        teardowns.push(await showViewer(viewerCard, job, { resultBytes, resultSize }));
+        const stop = await showViewer(viewerCard, job, (path) => resultBytes(path, signal));
+        if (signal.aborted) stop();
+        else teardowns.push(stop);
       } catch (e) {
+        if (signal.aborted || e.name === 'AbortError') return;
         if (e instanceof ApiError && e.unauthorized) return unauthorized();
         viewerCard.append(el('p', { class: 'error', role: 'alert' }, `The 3D view could not be shown: ${e.message}`));
       }
@@ -126,8 +156,9 @@ export function showJob(main, id, unauthorized) {
     attempts,
   );
 
-  request(`/jobs/${encodeURIComponent(id)}`)
+  request(`/jobs/${encodeURIComponent(id)}`, { signal })
     .then((first) => {
+      if (signal.aborted) return null;
       render(first);
       if (TERMINAL.includes(first.status)) return finish();
       if (first.progress?.loss != null) loss.add(first.progress);
@@ -140,15 +171,19 @@ export function showJob(main, id, unauthorized) {
               loss.add(data);
             } else if (name === 'snapshot') render({ ...data, attempts: job.attempts });
             else if (name === 'status') render({ ...job, ...data });
-            else finish();
+            else if (FINAL_EVENTS.has(name)) finish();
           },
-          fail,
+          (error) => (error ? fail(error) : finish()),
         ),
       );
       return null;
     })
     .catch(fail);
-  return () => teardowns.forEach((stop) => stop());
+  return () => {
+    controller.abort();
+    clearTimeout(confirming);
+    teardowns.forEach((stop) => stop());
+  };
 }
 
 function fact(term, value) {
@@ -195,12 +230,11 @@ function renderSummary(section, s) {
   );
 }
 
-function renderResults(section, links) {
+function renderResults(section, job) {
   section.hidden = false;
-  const items = Object.entries(links).map(([key, path]) => {
+  const items = Object.entries(job.results).map(([key, path]) => {
     const name = path.split('/').pop();
-    const size = el('span', { class: 'muted' });
-    resultSize(path).then((n) => (size.textContent = n === null ? '' : ` ${bytes(n)}`));
+    const size = el('span', { class: 'muted' }, job.result_bytes?.[key] != null ? ` ${bytes(job.result_bytes[key])}` : '');
     const link = el('a', { href: path, download: name, 'data-result': key }, RESULT_LABELS[key] || name);
     link.addEventListener('click', (e) => {
       e.preventDefault();

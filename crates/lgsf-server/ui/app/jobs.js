@@ -2,24 +2,27 @@
 // (the API's cursor), live progress of the unfinished ones from their event streams, and
 // cancel / delete.
 
-import { ApiError, followJob, request, submit } from './api.js';
+import { ApiError, FINAL_EVENTS, TERMINAL, followJob, request, submit } from './api.js';
 import { between, bytes, count, duration, el, progressBar, statusBadge, when } from './dom.js';
 
-const PAGE_SIZE = 20;
 const STATUSES = ['enqueued', 'processing', 'succeeded', 'failed', 'canceled'];
-// A browser opens at most six HTTP/1.1 connections to a server; keep some for requests.
-const MAX_STREAMS = 4;
+// A browser opens at most six HTTP/1.1 connections to a server, for all its tabs: keep
+// most of them for requests and other pages.
+const MAX_STREAMS = 3;
 const FORMATS = '.ply,.xyz,.xyzn,.txt,.pts,.asc,.las,.laz,.e57,.pcd';
 
 /** Renders the list view into `main`; returns its teardown. */
 export function showJobs(main, unauthorized) {
   const query = new URLSearchParams(window.location.search);
+  const limit = Number(query.get('limit'));
   const state = {
     status: STATUSES.includes(query.get('status')) ? query.get('status') : '',
     cursor: query.get('from') || null,
+    pageSize: Number.isInteger(limit) && limit >= 1 && limit <= 100 ? limit : 20,
     earlier: [],
     streams: new Map(),
     rows: new Map(),
+    generation: 0,
     stopped: false,
   };
   const announce = el('p', { class: 'sr-only', role: 'status', 'aria-live': 'polite' });
@@ -48,26 +51,29 @@ export function showJobs(main, unauthorized) {
     state.streams.clear();
   }
 
-  /** Opens event streams for unfinished jobs on the page, up to MAX_STREAMS at once. */
+  /** Opens event streams for unfinished jobs on the page, running ones first, up to MAX_STREAMS at once. */
   function follow() {
-    for (const [id, row] of state.rows) {
-      if (state.streams.size >= MAX_STREAMS) return;
-      if (state.streams.has(id) || ['succeeded', 'failed', 'canceled'].includes(row.job.status)) continue;
+    const waiting = [...state.rows.values()]
+      .filter((row) => !TERMINAL.includes(row.job.status) && !state.streams.has(row.job.id))
+      .sort((a, b) => Number(b.job.status === 'processing') - Number(a.job.status === 'processing'));
+    for (const row of waiting.slice(0, Math.max(0, MAX_STREAMS - state.streams.size))) {
+      const { id } = row.job;
       const stop = followJob(
         id,
         (name, data) => {
           if (name === 'progress') row.update({ ...row.job, progress: data });
           else if (name === 'snapshot') row.update(data);
           else if (name === 'status') row.update({ ...row.job, ...data });
-          else {
+          else if (FINAL_EVENTS.has(name)) {
             row.update(data);
             announce.textContent = `Job ${row.job.input.name} ${data.status}.`;
-            state.streams.get(id)?.();
-            state.streams.delete(id);
-            follow();
           }
         },
-        (e) => fail(e),
+        (error) => {
+          state.streams.delete(id);
+          if (error?.unauthorized) unauthorized();
+          else if (!state.stopped) follow();
+        },
       );
       state.streams.set(id, stop);
     }
@@ -80,8 +86,23 @@ export function showJobs(main, unauthorized) {
       progress: el('td', {}, bar.node),
       wait: el('td', { class: 'num' }),
       fit: el('td', { class: 'num' }),
-      actions: el('td', { class: 'actions' }),
     };
+    // made once: a button rebuilt on every event would lose focus and clicks
+    let confirming = null;
+    const cancel = el('button', { type: 'button', 'aria-label': `Cancel ${job.input.name}`, onclick: () => act('POST', `/jobs/${job.id}/cancel`) }, 'Cancel');
+    const remove = el('button', { type: 'button', class: 'danger', 'aria-label': `Delete ${job.input.name}` }, 'Delete');
+    remove.addEventListener('click', () => {
+      if (!confirming) {
+        remove.textContent = 'Confirm delete';
+        confirming = setTimeout(() => {
+          remove.textContent = 'Delete';
+          confirming = null;
+        }, 5000);
+        return;
+      }
+      clearTimeout(confirming);
+      act('DELETE', `/jobs/${job.id}`);
+    });
     const link = el('a', { href: `/ui/jobs/${encodeURIComponent(job.id)}` }, job.input.name);
     const tr = el(
       'tr',
@@ -93,7 +114,7 @@ export function showJobs(main, unauthorized) {
       cells.wait,
       cells.fit,
       el('td', {}, when(job.enqueued_at)),
-      cells.actions,
+      el('td', { class: 'actions' }, cancel, remove),
     );
     const row = {
       tr,
@@ -102,16 +123,13 @@ export function showJobs(main, unauthorized) {
         row.job = next;
         tr.dataset.status = next.status;
         cells.status.replaceChildren(statusBadge(next.status), next.cancel_requested && next.status === 'processing' ? el('div', { class: 'muted' }, 'cancel requested') : '');
-        if (next.status === 'processing' || next.status === 'enqueued') bar.update(next.progress);
-        else bar.update(next.status === 'succeeded' ? { stage: 'done', step: 1, total_steps: 1 } : next.progress);
+        const terminal = TERMINAL.includes(next.status);
+        bar.update(next.status === 'succeeded' ? { stage: 'done', step: 1, total_steps: 1 } : next.progress);
         cells.wait.textContent = duration(between(next.enqueued_at, next.started_at));
         cells.fit.textContent = next.started_at ? duration(between(next.started_at, next.finished_at)) : '–';
-        const terminal = ['succeeded', 'failed', 'canceled'].includes(next.status);
-        cells.actions.replaceChildren(
-          terminal
-            ? el('button', { type: 'button', class: 'danger', 'aria-label': `Delete ${next.input.name}`, onclick: () => act('DELETE', `/jobs/${next.id}`) }, 'Delete')
-            : el('button', { type: 'button', 'aria-label': `Cancel ${next.input.name}`, disabled: next.cancel_requested, onclick: () => act('POST', `/jobs/${next.id}/cancel`) }, 'Cancel'),
-        );
+        cancel.hidden = terminal;
+        cancel.disabled = Boolean(next.cancel_requested);
+        remove.hidden = !terminal;
       },
     };
     row.update(job);
@@ -121,29 +139,34 @@ export function showJobs(main, unauthorized) {
   async function act(method, path) {
     try {
       await request(path, { method });
-      await load(state.status, state.cursor, state.earlier);
     } catch (e) {
-      fail(e);
+      // gone already (deleted elsewhere, or expired): the reload below shows it
+      if (!(e instanceof ApiError && e.status === 404)) fail(e);
     }
+    await load(state.status, state.cursor, state.earlier);
   }
 
   async function load(status, cursor, earlier) {
-    const params = new URLSearchParams({ limit: String(PAGE_SIZE) });
+    const params = new URLSearchParams({ limit: String(state.pageSize) });
     if (status) params.set('status', status);
     if (cursor) params.set('from', cursor);
+    state.generation += 1;
+    const generation = state.generation;
     let page;
     try {
       page = await request(`/jobs?${params}`);
     } catch (e) {
-      fail(e);
+      if (generation === state.generation) fail(e);
       return;
     }
-    if (state.stopped) return;
+    // a later load (another filter, page or action) wins over this one
+    if (state.stopped || generation !== state.generation) return;
     listError.hidden = true;
     Object.assign(state, { status, cursor, earlier });
     const shown = new URLSearchParams();
     if (status) shown.set('status', status);
     if (cursor) shown.set('from', cursor);
+    if (state.pageSize !== 20) shown.set('limit', String(state.pageSize));
     window.history.replaceState(null, '', shown.size ? `/?${shown}` : '/');
     stopStreams();
     state.rows.clear();

@@ -14,13 +14,27 @@ let teardown = () => {};
 function show(view) {
   teardown();
   main.replaceChildren();
+  document.title = 'lgsf';
   teardown = view(main, askForToken) || (() => {});
+  // a screen reader starts reading the new view, a keyboard user tabs from it
+  main.focus({ preventScroll: true });
+}
+
+/** The job id in a `/ui/jobs/{id}` address, or null. */
+function jobInPath(path) {
+  const match = path.match(/^\/ui\/jobs\/([^/]+)$/);
+  if (!match) return null;
+  try {
+    return decodeURIComponent(match[1]);
+  } catch {
+    return match[1];
+  }
 }
 
 function route() {
   forget.hidden = !token();
-  const job = window.location.pathname.match(/^\/ui\/jobs\/([^/]+)$/);
-  if (job) show((node, unauthorized) => showJob(node, decodeURIComponent(job[1]), unauthorized));
+  const id = jobInPath(window.location.pathname);
+  if (id !== null) show((node, unauthorized) => showJob(node, id, unauthorized));
   else show(showJobs);
 }
 

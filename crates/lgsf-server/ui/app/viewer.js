@@ -59,11 +59,18 @@ function glyphs(geometry, length) {
   return new THREE.LineSegments(g, new THREE.LineBasicMaterial({ vertexColors: true }));
 }
 
+/** The `comment offset X Y Z` of a PLY header: where the preview's origin lies in the input. */
+export function plyOffset(buffer) {
+  const head = new TextDecoder().decode(new Uint8Array(buffer, 0, Math.min(buffer.byteLength, 4096)));
+  const match = head.split('end_header')[0].match(/^comment offset (\S+) (\S+) (\S+)\s*$/m);
+  return match ? match.slice(1, 4).map(Number) : [0, 0, 0];
+}
+
 /**
  * Builds the 3D view of `job` into `card`: loads its preview (and mesh, if small enough)
- * with `api.resultBytes` / `api.resultSize`. Resolves to a teardown function.
+ * with `fetchBytes(path)`. Resolves to a teardown function.
  */
-export async function showViewer(card, job, api) {
+export async function showViewer(card, job, fetchBytes) {
   const status = el('p', { class: 'muted', role: 'status' }, 'Loading the preview…');
   const canvas = el('canvas', { id: 'view-canvas', tabIndex: 0, 'aria-label': `3D view of ${job.input.name}: drag to orbit, scroll to zoom, arrow keys to pan` });
   const toggles = el('fieldset', { class: 'toggles' }, el('legend', {}, 'Show'));
@@ -83,7 +90,9 @@ export async function showViewer(card, job, api) {
 
   const loader = new PLYLoader();
   loader.setCustomPropertyNameMapping({ layer: ['layer'] });
-  const preview = loader.parse(await api.resultBytes(job.results.preview));
+  const previewBytes = await fetchBytes(job.results.preview);
+  const offset = plyOffset(previewBytes);
+  const preview = loader.parse(previewBytes);
   const [input, denoised] = layers(preview);
   input.computeBoundingSphere();
   const { center, radius } = input.boundingSphere;
@@ -102,15 +111,17 @@ export async function showViewer(card, job, api) {
   let mesh = null;
   let meshNote = '';
   if (job.results.mesh) {
-    const size = await api.resultSize(job.results.mesh);
-    if (size !== null && size <= MAX_MESH_BYTES) {
-      const geometry = loader.parse(await api.resultBytes(job.results.mesh));
+    const size = job.result_bytes?.mesh;
+    if (size != null && size <= MAX_MESH_BYTES) {
+      const geometry = loader.parse(await fetchBytes(job.results.mesh));
+      // the mesh is in input coordinates, the preview around its offset
+      geometry.translate(-offset[0], -offset[1], -offset[2]);
       geometry.computeVertexNormals();
       mesh = new THREE.Mesh(geometry, new THREE.MeshStandardMaterial({ color: 0x9fb7d0, roughness: 0.7, metalness: 0.05, side: THREE.DoubleSide }));
       mesh.visible = false;
       scene.add(mesh);
     } else {
-      meshNote = ` The mesh (${bytes(size)}) is too big to draw here; download it below.`;
+      meshNote = size == null ? ' The mesh is not drawn (its size is unknown); download it below.' : ` The mesh (${bytes(size)}) is too big to draw here; download it below.`;
     }
   }
 
@@ -152,6 +163,7 @@ export async function showViewer(card, job, api) {
     const moving = controls.update();
     sun.position.copy(camera.position);
     renderer.render(scene, camera);
+    canvas.dataset.frames = String(Number(canvas.dataset.frames || 0) + 1);
     if (moving) redraw();
   }
   function redraw() {
@@ -177,6 +189,11 @@ export async function showViewer(card, job, api) {
     running = false;
     observer.disconnect();
     controls.dispose();
+    scene.traverse((object) => {
+      object.geometry?.dispose();
+      object.material?.dispose();
+    });
     renderer.dispose();
+    renderer.forceContextLoss();
   };
 }
