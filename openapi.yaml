@@ -96,7 +96,17 @@ paths:
         '415': {$ref: '#/components/responses/Problem'}
         '422': {$ref: '#/components/responses/Problem'}
         '503':
-          description: The queue is full (`queue_full`); retry after the given seconds.
+          description: >-
+            The queue is full (`queue_full`) or the server's storage is read-only
+            (`storage_read_only`; nothing of the upload was kept); retry after the given seconds.
+          headers:
+            Retry-After:
+              schema: {type: integer}
+          content:
+            application/problem+json:
+              schema: {$ref: '#/components/schemas/Problem'}
+        '507':
+          description: The server is out of disk space (`insufficient_storage`; nothing of the upload was kept); retry after the given seconds.
           headers:
             Retry-After:
               schema: {type: integer}
@@ -379,7 +389,8 @@ components:
         `job_finished`; 413 `upload_too_large`, `field_too_large`; 415
         `unsupported_format`, `multipart_required`; 422 `malformed_cloud`,
         `degenerate_cloud`, `too_many_points`, `invalid_params`, `invalid_webhook`,
-        `init_from_unavailable`, `idempotency_key_reused`; 500 `internal_error`; 503 `queue_full`.
+        `init_from_unavailable`, `idempotency_key_reused`; 500 `internal_error`; 503 `queue_full`,
+        `storage_read_only`; 507 `insufficient_storage`.
       content:
         application/problem+json:
           schema: {$ref: '#/components/schemas/Problem'}

@@ -52,6 +52,10 @@ pub(crate) fn read_pcd_cloud<R: BufRead + Seek>(mut read: R, len: u64, name: &st
     })
 }
 
+/// The most values one point may declare (all fields' `COUNT`s together): each becomes a
+/// column, so a header asking for billions would allocate them before any data is read.
+const MAX_VALUES_PER_POINT: u64 = 4096;
+
 /// Where the fields a cloud needs sit among a record's (non-padding) fields.
 struct Layout {
     xyz: [usize; 3],
@@ -64,6 +68,14 @@ struct Layout {
 
 impl Layout {
     fn of(meta: &PcdMeta, name: &str) -> Result<Self, IoError> {
+        let values: u64 = meta.field_defs.iter().map(|f| f.count).fold(0, u64::saturating_add);
+        if values > MAX_VALUES_PER_POINT {
+            return Err(IoError::malformed(
+                name,
+                Location::File,
+                format!("the PCD declares {values} values per point (COUNT); at most {MAX_VALUES_PER_POINT} are read"),
+            ));
+        }
         let fields: Vec<_> = meta.field_defs.iter().filter(|f| !f.is_padding()).collect();
         let scalar = |wanted: &str| {
             fields

@@ -2,7 +2,8 @@
 //! libE57Format, Open3D, and a byte-by-byte PCL-style writer; see
 //! `scripts/make_format_fixtures.py`), checked against what those programs say the files
 //! hold (`expected.json`), written back as PLY without losing a digit, recognized by their
-//! content, and rejected cleanly when truncated or corrupted.
+//! content, and rejected cleanly when truncated or corrupted (mutations of every reader's
+//! input: `fuzz_readers.rs`).
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -244,58 +245,14 @@ fn headers_that_claim_more_than_the_file_holds_are_rejected_before_allocating() 
     claims[at + 4..at + 8].copy_from_slice(&u32::MAX.to_le_bytes());
     let err = read_outcome(&dir, "c.pcd", &claims).unwrap_err().to_string();
     assert!(err.contains("unpacks to 4294967295 bytes"), "{err}");
+    // PCD: a COUNT of billions would make as many columns (found by tests/fuzz_readers.rs).
+    let counts = pcd.replacen("COUNT 1 1 1 1 1 1 1", "COUNT 1 1 1 1 1 1 4294967295", 1);
+    assert_ne!(counts, pcd, "the fixture's COUNT line");
+    let err = read_outcome(&dir, "counts.pcd", counts.as_bytes()).unwrap_err().to_string();
+    assert!(err.contains("values per point (COUNT); at most 4096"), "{err}");
     // E57: a physical length beyond the file.
     let mut e57 = fs::read(fixtures().join("two_scans.e57")).unwrap();
     e57[16..24].copy_from_slice(&(1u64 << 40).to_le_bytes());
     let err = read_outcome(&dir, "s.e57", &e57).unwrap_err().to_string();
     assert!(err.contains("truncated: the header declares 1099511627776 bytes"), "{err}");
-}
-
-/// A small deterministic generator for the mutations below (xorshift64*).
-struct Mutator(u64);
-
-impl Mutator {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-
-    /// Overwrites 1 to 8 bytes at random places with random values, or with bytes that
-    /// make sizes large (0xff) or zero.
-    fn mutate(&mut self, bytes: &mut [u8]) {
-        for _ in 0..1 + self.next() % 8 {
-            let at = (self.next() % bytes.len() as u64) as usize;
-            bytes[at] = match self.next() % 3 {
-                0 => 0xff,
-                1 => 0,
-                _ => self.next() as u8,
-            };
-        }
-    }
-}
-
-#[test]
-fn mutated_files_never_panic_and_every_answer_is_clean() {
-    let dir = TempDir::new().unwrap();
-    let mut mutator = Mutator(0x9E37_79B9_7F4A_7C15);
-    for file in FILES {
-        let original = fs::read(fixtures().join(file)).unwrap();
-        let mut decoder_panics = 0;
-        for _ in 0..150 {
-            let mut bytes = original.clone();
-            mutator.mutate(&mut bytes);
-            if let Err(e) = read_outcome(&dir, file, &bytes) {
-                decoder_panics += usize::from(e.to_string().contains("decoder gave up"));
-            }
-        }
-        // A panic inside a decoder is caught and reported as a malformed file. Only the
-        // LAZ decoder needs that safety net: corrupt arithmetic-coded data trips its
-        // assertions (and, in debug builds, its integer overflow checks), which no check
-        // of ours ahead of it can foresee.
-        if !file.ends_with(".laz") {
-            assert_eq!(decoder_panics, 0, "{file}");
-        }
-    }
 }

@@ -177,6 +177,9 @@ async fn stream_file(mut field: Field<'_>, path: &Path, limits: Limits) -> Resul
         hasher.update(&chunk);
         file.write_all(&chunk).await?;
     }
+    // tokio's File writes in the background: flush reports a failed write (a full disk),
+    // which sync_all alone would drop, leaving a silently truncated upload
+    file.flush().await?;
     file.sync_all().await?;
     Ok((bytes, hasher.finalize().to_vec()))
 }

@@ -54,6 +54,19 @@ impl Problem {
         Self::new(StatusCode::CONFLICT, code, detail)
     }
 
+    /// 507 `insufficient_storage`, with `Retry-After`: the server's disk (or the database's)
+    /// is full; nothing of the request was kept. The cause is logged.
+    pub fn storage_full(cause: impl std::fmt::Display) -> Self {
+        tracing::error!(%cause, "out of disk space");
+        let mut problem = Self::new(
+            StatusCode::INSUFFICIENT_STORAGE,
+            "insufficient_storage",
+            "the server is out of disk space; nothing was kept, retry later",
+        );
+        problem.retry_after = Some(60);
+        problem
+    }
+
     /// 500 `internal_error`; the cause is logged, not sent.
     pub fn internal(cause: impl std::fmt::Display) -> Self {
         tracing::error!(%cause, "internal error");
@@ -85,14 +98,87 @@ impl IntoResponse for Problem {
     }
 }
 
+/// What a storage error says about the disk: full, read-only, or neither.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Storage {
+    Full,
+    ReadOnly,
+}
+
+impl Storage {
+    /// Of an operating-system error: ENOSPC / EDQUOT, EROFS (Linux numbers).
+    fn of_io(e: &std::io::Error) -> Option<Self> {
+        match (e.kind(), e.raw_os_error()) {
+            (std::io::ErrorKind::StorageFull, _) | (_, Some(28 | 122)) => Some(Self::Full),
+            (std::io::ErrorKind::ReadOnlyFilesystem, _) | (_, Some(30)) => Some(Self::ReadOnly),
+            _ => None,
+        }
+    }
+
+    /// Of a store error: SQLite's FULL (13) and READONLY (8) result codes, extended or not.
+    fn of_store(e: &crate::store::StoreError) -> Option<Self> {
+        match e {
+            crate::store::StoreError::Db(sqlx::Error::Database(db)) => {
+                match db.code().and_then(|c| c.parse::<i32>().ok()).map(|c| c & 0xff) {
+                    Some(13) => Some(Self::Full),
+                    Some(8) => Some(Self::ReadOnly),
+                    _ => None,
+                }
+            }
+            crate::store::StoreError::Db(sqlx::Error::Io(io)) => Self::of_io(io),
+            _ => None,
+        }
+    }
+
+    fn problem(self, cause: impl std::fmt::Display) -> Problem {
+        match self {
+            Self::Full => Problem::storage_full(cause),
+            Self::ReadOnly => {
+                tracing::error!(%cause, "storage is read-only");
+                let mut problem = Problem::new(
+                    StatusCode::SERVICE_UNAVAILABLE,
+                    "storage_read_only",
+                    "the server's storage is read-only; nothing was kept, retry later",
+                );
+                problem.retry_after = Some(60);
+                problem
+            }
+        }
+    }
+}
+
 impl From<crate::store::StoreError> for Problem {
     fn from(e: crate::store::StoreError) -> Self {
-        Self::internal(e)
+        match Storage::of_store(&e) {
+            Some(storage) => storage.problem(e),
+            None => Self::internal(e),
+        }
     }
 }
 
 impl From<std::io::Error> for Problem {
     fn from(e: std::io::Error) -> Self {
-        Self::internal(e)
+        match Storage::of_io(&e) {
+            Some(storage) => storage.problem(e),
+            None => Self::internal(e),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Storage;
+
+    #[test]
+    fn full_and_read_only_disks_are_told_apart_from_other_failures() {
+        let os = std::io::Error::from_raw_os_error;
+        assert_eq!(Storage::of_io(&os(28)), Some(Storage::Full), "ENOSPC");
+        assert_eq!(Storage::of_io(&os(122)), Some(Storage::Full), "EDQUOT");
+        assert_eq!(Storage::of_io(&os(30)), Some(Storage::ReadOnly), "EROFS");
+        assert_eq!(Storage::of_io(&os(2)), None, "ENOENT");
+        assert_eq!(Storage::of_io(&std::io::Error::other("boom")), None);
+        let full = Storage::Full.problem("test").status;
+        let read_only = Storage::ReadOnly.problem("test");
+        assert_eq!((full.as_u16(), read_only.status.as_u16(), read_only.retry_after), (507, 503, Some(60)));
     }
 }
