@@ -159,7 +159,8 @@ async fn create_job(
     let mut multipart = multipart.map_err(|e| {
         Problem::new(StatusCode::UNSUPPORTED_MEDIA_TYPE, "multipart_required", format!("expected multipart/form-data: {e}"))
     })?;
-    let idempotency_key = match admit(&state, &headers).await {
+    let (_receiving, others) = state.intake.receive();
+    let idempotency_key = match admit(&state, &headers, others).await {
         Ok(key) => key,
         Err(problem) => {
             intake::drain(&mut multipart, max_bytes.saturating_add(MULTIPART_SLACK), state.config.upload_idle_timeout).await;
@@ -180,15 +181,16 @@ async fn create_job(
     };
     let webhook = check_webhook(upload.webhook.as_deref())?;
     let (staged, name, max_points) = (upload.staged.clone(), upload.file_name.clone(), state.config.max_points);
-    let (cloud_check, init) = tokio::task::spawn_blocking(move || {
+    let turn = state.intake.check_turn().await;
+    let checked = tokio::task::spawn_blocking(move || {
         let cloud = lgsf_io::read_point_cloud_named(&staged, &name)?;
         // a second capture must lie where the field's cloud lay
         let frame = init.as_ref().map(|(_, field)| field.check_cloud(&cloud.positions));
         Ok::<_, lgsf_io::IoError>(((cloud.len(), frame), init.map(|(bytes, _)| bytes)))
     })
-    .await
-    .map_err(Problem::internal)?
-    .map_err(|e| intake::cloud_problem(&e))?;
+    .await;
+    drop(turn);
+    let (cloud_check, init) = checked.map_err(Problem::internal)?.map_err(|e| intake::cloud_problem(&e))?;
     let (points, frame) = cloud_check;
     if let Some(Err(e)) = frame {
         return Err(Problem::unprocessable("init_from_unavailable", format!("init_from: {e}")));
@@ -232,8 +234,9 @@ async fn create_job(
     }
 }
 
-/// Checks made before the body is read: the `Idempotency-Key` header and queue room.
-async fn admit(state: &AppState, headers: &HeaderMap) -> Result<Option<String>, Problem> {
+/// Checks made before the body is read: the `Idempotency-Key` header and queue room, the
+/// `receiving` uploads this process is taking in now counted as queued.
+async fn admit(state: &AppState, headers: &HeaderMap, receiving: u64) -> Result<Option<String>, Problem> {
     let key = match headers.get("idempotency-key") {
         None => None,
         Some(v) => match v.to_str() {
@@ -241,7 +244,8 @@ async fn admit(state: &AppState, headers: &HeaderMap) -> Result<Option<String>, 
             _ => return Err(Problem::bad_request("invalid_idempotency_key", "Idempotency-Key must be 1-255 visible ASCII characters")),
         },
     };
-    if state.store.queue_depth().await? >= i64::try_from(state.config.max_queued).unwrap_or(i64::MAX) {
+    let queued = state.store.queue_depth().await?.saturating_add(i64::try_from(receiving).unwrap_or(i64::MAX));
+    if queued >= i64::try_from(state.config.max_queued).unwrap_or(i64::MAX) {
         let mut problem = Problem::new(StatusCode::SERVICE_UNAVAILABLE, "queue_full", "the job queue is full; retry later");
         problem.retry_after = Some(30);
         return Err(problem);

@@ -66,6 +66,46 @@ impl Drop for Upload {
     }
 }
 
+/// The uploads this process is receiving and checking now: counted against the queue's room
+/// (so that many uploads arriving at once cannot all pass an empty queue's check), and the
+/// cloud checks, which parse whole files, limited to one per core (so that 50 of them at
+/// once queue up instead of starving the server's other requests).
+#[derive(Debug)]
+pub struct Intake {
+    receiving: std::sync::atomic::AtomicU64,
+    checks: tokio::sync::Semaphore,
+}
+
+impl Default for Intake {
+    fn default() -> Self {
+        let cores = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
+        Self { receiving: std::sync::atomic::AtomicU64::new(0), checks: tokio::sync::Semaphore::new(cores) }
+    }
+}
+
+/// One upload counted in [`Intake`] until dropped.
+#[derive(Debug)]
+pub struct Receiving<'a>(&'a Intake);
+
+impl Drop for Receiving<'_> {
+    fn drop(&mut self) {
+        self.0.receiving.fetch_sub(1, std::sync::atomic::Ordering::Relaxed);
+    }
+}
+
+impl Intake {
+    /// Counts one more upload; returns it with how many others were already being received.
+    pub fn receive(&self) -> (Receiving<'_>, u64) {
+        let others = self.receiving.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        (Receiving(self), others)
+    }
+
+    /// Waits for a turn to check a cloud; the turn ends when the permit drops.
+    pub async fn check_turn(&self) -> tokio::sync::SemaphorePermit<'_> {
+        self.checks.acquire().await.expect("the check semaphore is never closed")
+    }
+}
+
 /// How a body is read: at most `max_bytes` of file, and no pause longer than `idle`.
 #[derive(Debug, Clone, Copy)]
 pub struct Limits {

@@ -73,6 +73,8 @@ struct AppState {
     running: worker::Running,
     /// Wakes an idle worker when a job is enqueued.
     queue: Notify,
+    /// Uploads being received and checked.
+    intake: intake::Intake,
     /// Flips to true on shutdown.
     shutdown: watch::Receiver<bool>,
     webhooks: reqwest::Client,
@@ -148,6 +150,7 @@ impl Server {
             metrics: Metrics::default(),
             running: worker::Running::default(),
             queue: Notify::new(),
+            intake: intake::Intake::default(),
             shutdown: shutdown_rx,
             webhooks,
         });
