@@ -3,7 +3,8 @@
 //! `storage_read_only`), both with `Retry-After`, never a truncated file taken as a cloud or
 //! a bare 500; nothing is left in `staging/`; fits that cannot write their results fail with
 //! the reason; and once space returns (or the directory is writable again) jobs run as before.
-//! Mounting needs root: elsewhere the test is skipped, unless `LGSF_REQUIRE_BACKENDS` is set.
+//! Mounting needs root: elsewhere the test is skipped (as root under `LGSF_REQUIRE_BACKENDS`, a
+//! mount that fails is a failure).
 
 mod common;
 
@@ -25,7 +26,10 @@ impl Tmpfs {
         if mounted.is_ok_and(|s| s.success()) {
             return Some(Self(at.to_owned()));
         }
-        assert!(std::env::var_os("LGSF_REQUIRE_BACKENDS").is_none(), "LGSF_REQUIRE_BACKENDS is set but a tmpfs cannot be mounted (run as root)");
+        // as root (CI) a mount that fails is a failure; elsewhere the test cannot run
+        let root = std::fs::read_to_string("/proc/self/status")
+            .is_ok_and(|status| status.lines().any(|l| l.starts_with("Uid:") && l.split_whitespace().nth(1) == Some("0")));
+        assert!(!root || std::env::var_os("LGSF_REQUIRE_BACKENDS").is_none(), "running as root but a tmpfs cannot be mounted at {}", at.display());
         eprintln!("SKIPPED the disk-full test: mounting a tmpfs needs root");
         None
     }

@@ -13,8 +13,12 @@ use las::{PointData, PointDataBuilder, Reader};
 use crate::cloud::{PointCloud, Precision, PropertyValues, VertexProperty};
 use crate::error::{bytes_at, catch_decoder_panic, IoError, Location};
 
-/// Points decoded per batch: the buffer stays small whatever the file's size.
+/// Points decoded per batch, at most: the buffer stays small whatever the file's size.
 const BATCH: u64 = 1 << 16;
+
+/// Bytes of point records decoded per batch, at most (the header's record length, up to
+/// 65,535, times [`BATCH`] would be 4 GiB).
+const BATCH_BYTES: u64 = 16 << 20;
 
 /// The file signature every LAS and LAZ file starts with.
 pub(crate) const SIGNATURE: &[u8] = b"LASF";
@@ -30,12 +34,15 @@ where
         let header = reader.header();
         let total = header.number_of_points();
         let format = *header.point_format();
-        let mut columns = Columns::new(&format, total.min(1 << 22) as usize);
+        // reserve by what the file can hold (a compressed point takes at least a byte in
+        // practice; the columns grow past it if need be), not by the header's count alone
+        let mut columns = Columns::new(&format, total.min(len).min(1 << 22) as usize);
+        let batch_points = (BATCH_BYTES / u64::from(format.len()).max(1)).clamp(1, BATCH);
         let mut batch: PointData = PointDataBuilder::new().for_header(header).build();
         let mut done = 0u64;
         while done < total {
             let got = reader
-                .fill_points(BATCH, &mut batch)
+                .fill_points(batch_points, &mut batch)
                 .map_err(|e| malformed(name, Location::Record(done), &e))?;
             if got == 0 {
                 return Err(IoError::malformed(

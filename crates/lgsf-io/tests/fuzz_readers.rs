@@ -23,11 +23,6 @@ const DEFAULT_INPUTS: usize = 1500;
 const MAX_SECONDS: f64 = 5.0;
 /// Most memory one input may hold at once.
 const MAX_PEAK_BYTES: usize = 256 << 20;
-/// The same for LAZ, whose decoder (laz 0.13.0, `copy_bytes_into_decoder`) sizes a buffer
-/// from a layer length read from the file before it reads the layer: a corrupt length
-/// costs up to 4 GiB, zero-filled, until the read fails. Known and measured (RELIABILITY.md);
-/// counted apart so that any other reader going past [`MAX_PEAK_BYTES`] still fails.
-const MAX_PEAK_BYTES_LAZ: usize = (u32::MAX as usize) + (256 << 20);
 
 /// The system allocator, counting the bytes held and their peak.
 struct Counting;
@@ -38,8 +33,9 @@ static PEAK: AtomicUsize = AtomicUsize::new(0);
 static CURRENT: AtomicUsize = AtomicUsize::new(usize::MAX);
 
 /// Beyond this the allocator refuses (the process aborts, naming the input): an input that
-/// asks for this much would take the machine down otherwise.
-const REFUSE_BEYOND: usize = MAX_PEAK_BYTES_LAZ + (1 << 30);
+/// asks for this much would take the machine down otherwise. Far above [`MAX_PEAK_BYTES`],
+/// so that an input between the two is reported with the others.
+const REFUSE_BEYOND: usize = 1 << 30;
 
 /// Says which input asked for too much, without allocating.
 fn report_runaway(size: usize) {
@@ -245,8 +241,6 @@ struct Tally {
     rejected: usize,
     slowest: Duration,
     peak: usize,
-    /// Inputs that held more than [`MAX_PEAK_BYTES`] (allowed for LAZ only, up to its bound).
-    over: usize,
     problems: Vec<String>,
 }
 
@@ -271,9 +265,7 @@ fn check_one(name: &str, bytes: &[u8], tally: &mut Tally) {
     if took.as_secs_f64() > MAX_SECONDS {
         problem(format!("took {took:?} ({} bytes)", bytes.len()));
     }
-    let bound = if name.ends_with(".laz") { MAX_PEAK_BYTES_LAZ } else { MAX_PEAK_BYTES };
-    tally.over += usize::from(peak > MAX_PEAK_BYTES);
-    if peak > bound {
+    if peak > MAX_PEAK_BYTES {
         problem(format!("held {peak} bytes at once ({} bytes of input)", bytes.len()));
     }
     match outcome {
@@ -312,13 +304,12 @@ fn every_reader_survives_mutated_input_with_a_clean_answer_in_bounded_time_and_m
     // panics are counted by catch_unwind; the default hook would print each one
     let hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(|_| {}));
-    let mut report = vec![format!(
-        "{:<22} {:>8} {:>9} {:>9} {:>11} {:>10} {:>10}",
-        "seed", "inputs", "accepted", "rejected", "slowest ms", "peak MiB", "> 256 MiB"
-    )];
+    let mut report = vec![format!("{:<22} {:>8} {:>9} {:>9} {:>11} {:>10}", "seed", "inputs", "accepted", "rejected", "slowest ms", "peak MiB")];
     let mut problems = Vec::new();
     for (index, (name, original)) in seeds.iter().enumerate() {
-        let mut rng = Rng(seed ^ (index as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03));
+        // each seed's sequence depends on its name only, so that LGSF_FUZZ_SKIP keeps the others'
+        let by_name = name.bytes().fold(0xCBF2_9CE4_8422_2325u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01B3));
+        let mut rng = Rng(seed ^ by_name);
         let other = &seeds[(index + 1) % seeds.len()].1;
         let mut tally = Tally::default();
         eprintln!("fuzz_readers: {name}");
@@ -335,13 +326,12 @@ fn every_reader_survives_mutated_input_with_a_clean_answer_in_bounded_time_and_m
             check_one(name, &bytes, &mut tally);
         }
         report.push(format!(
-            "{name:<22} {:>8} {:>9} {:>9} {:>11.1} {:>10.1} {:>10}",
+            "{name:<22} {:>8} {:>9} {:>9} {:>11.1} {:>10.1}",
             tally.inputs,
             tally.accepted,
             tally.rejected,
             tally.slowest.as_secs_f64() * 1e3,
-            tally.peak as f64 / f64::from(1 << 20),
-            tally.over
+            tally.peak as f64 / f64::from(1 << 20)
         ));
         problems.extend(tally.problems.into_iter().map(|p| format!("{name}: {p}")));
     }

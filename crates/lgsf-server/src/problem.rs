@@ -54,19 +54,6 @@ impl Problem {
         Self::new(StatusCode::CONFLICT, code, detail)
     }
 
-    /// 507 `insufficient_storage`, with `Retry-After`: the server's disk (or the database's)
-    /// is full; nothing of the request was kept. The cause is logged.
-    pub fn storage_full(cause: impl std::fmt::Display) -> Self {
-        tracing::error!(%cause, "out of disk space");
-        let mut problem = Self::new(
-            StatusCode::INSUFFICIENT_STORAGE,
-            "insufficient_storage",
-            "the server is out of disk space; nothing was kept, retry later",
-        );
-        problem.retry_after = Some(60);
-        problem
-    }
-
     /// 500 `internal_error`; the cause is logged, not sent.
     pub fn internal(cause: impl std::fmt::Display) -> Self {
         tracing::error!(%cause, "internal error");
@@ -130,20 +117,17 @@ impl Storage {
         }
     }
 
+    /// 507 `insufficient_storage` or 503 `storage_read_only`, with `Retry-After`: nothing of
+    /// the request was kept. The cause is logged.
     fn problem(self, cause: impl std::fmt::Display) -> Problem {
-        match self {
-            Self::Full => Problem::storage_full(cause),
-            Self::ReadOnly => {
-                tracing::error!(%cause, "storage is read-only");
-                let mut problem = Problem::new(
-                    StatusCode::SERVICE_UNAVAILABLE,
-                    "storage_read_only",
-                    "the server's storage is read-only; nothing was kept, retry later",
-                );
-                problem.retry_after = Some(60);
-                problem
-            }
-        }
+        let (status, code, detail) = match self {
+            Self::Full => (StatusCode::INSUFFICIENT_STORAGE, "insufficient_storage", "the server is out of disk space"),
+            Self::ReadOnly => (StatusCode::SERVICE_UNAVAILABLE, "storage_read_only", "the server's storage is read-only"),
+        };
+        tracing::error!(%cause, code, "storage refused a write");
+        let mut problem = Problem::new(status, code, format!("{detail}; nothing was kept, retry later"));
+        problem.retry_after = Some(60);
+        problem
     }
 }
 

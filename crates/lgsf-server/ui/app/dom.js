@@ -93,3 +93,27 @@ export function progressBar(label) {
     },
   };
 }
+
+/**
+ * A button that acts on a second click within 5 s (the first asks "Confirm …"); made once,
+ * so that focus and a click survive re-renders around it.
+ */
+export function confirmButton(label, attrs, onConfirm) {
+  let pending = null;
+  const button = el('button', { type: 'button', class: 'danger', ...attrs }, label);
+  button.addEventListener('click', () => {
+    if (!pending) {
+      button.textContent = `Confirm ${label.toLowerCase()}`;
+      pending = setTimeout(() => {
+        button.textContent = label;
+        pending = null;
+      }, 5000);
+      return;
+    }
+    clearTimeout(pending);
+    pending = null;
+    button.textContent = label;
+    onConfirm();
+  });
+  return button;
+}

@@ -3,7 +3,7 @@
 // download, and the 3D view of its preview and mesh.
 
 import { ApiError, FINAL_EVENTS, TERMINAL, download, followJob, request, resultBytes } from './api.js';
-import { between, bytes, count, duration, el, progressBar, statusBadge, svg, when } from './dom.js';
+import { between, bytes, confirmButton, count, duration, el, progressBar, statusBadge, svg, when } from './dom.js';
 const RESULT_LABELS = {
   normals: 'Oriented normals (PLY)',
   denoised: 'Denoised cloud (PLY)',
@@ -44,9 +44,8 @@ export function showJob(main, id, unauthorized) {
   // made once: a button rebuilt on every event would lose focus and clicks
   const title = el('h1', { id: 'job-title' });
   const cancel = el('button', { type: 'button', onclick: () => act('POST', `/jobs/${encodeURIComponent(id)}/cancel`) }, 'Cancel job');
-  const removeButton = el('button', { type: 'button', class: 'danger', onclick: () => remove() }, 'Delete job');
+  const removeButton = confirmButton('Delete job', {}, () => remove());
   header.append(title, el('div', {}, cancel, removeButton));
-  let confirming = null;
 
   function render(next) {
     if (signal.aborted) return;
@@ -84,15 +83,6 @@ export function showJob(main, id, unauthorized) {
   }
 
   async function remove() {
-    if (!confirming) {
-      removeButton.textContent = 'Confirm delete';
-      confirming = setTimeout(() => {
-        removeButton.textContent = 'Delete job';
-        confirming = null;
-      }, 5000);
-      return;
-    }
-    clearTimeout(confirming);
     try {
       await request(`/jobs/${encodeURIComponent(id)}`, { method: 'DELETE', signal });
     } catch (e) {
@@ -181,7 +171,6 @@ export function showJob(main, id, unauthorized) {
     .catch(fail);
   return () => {
     controller.abort();
-    clearTimeout(confirming);
     teardowns.forEach((stop) => stop());
   };
 }

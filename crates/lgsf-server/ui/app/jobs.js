@@ -3,7 +3,7 @@
 // cancel / delete.
 
 import { ApiError, FINAL_EVENTS, TERMINAL, followJob, request, submit } from './api.js';
-import { between, bytes, count, duration, el, progressBar, statusBadge, when } from './dom.js';
+import { between, bytes, confirmButton, count, duration, el, progressBar, statusBadge, when } from './dom.js';
 
 const STATUSES = ['enqueued', 'processing', 'succeeded', 'failed', 'canceled'];
 // A browser opens at most six HTTP/1.1 connections to a server, for all its tabs: keep
@@ -88,21 +88,8 @@ export function showJobs(main, unauthorized) {
       fit: el('td', { class: 'num' }),
     };
     // made once: a button rebuilt on every event would lose focus and clicks
-    let confirming = null;
     const cancel = el('button', { type: 'button', 'aria-label': `Cancel ${job.input.name}`, onclick: () => act('POST', `/jobs/${job.id}/cancel`) }, 'Cancel');
-    const remove = el('button', { type: 'button', class: 'danger', 'aria-label': `Delete ${job.input.name}` }, 'Delete');
-    remove.addEventListener('click', () => {
-      if (!confirming) {
-        remove.textContent = 'Confirm delete';
-        confirming = setTimeout(() => {
-          remove.textContent = 'Delete';
-          confirming = null;
-        }, 5000);
-        return;
-      }
-      clearTimeout(confirming);
-      act('DELETE', `/jobs/${job.id}`);
-    });
+    const remove = confirmButton('Delete', { 'aria-label': `Delete ${job.input.name}` }, () => act('DELETE', `/jobs/${job.id}`));
     const link = el('a', { href: `/ui/jobs/${encodeURIComponent(job.id)}` }, job.input.name);
     const tr = el(
       'tr',
