@@ -78,6 +78,7 @@ paths:
                 webhook:
                   type: string
                   format: uri
+                  pattern: '^http://'
                   description: http:// URL that receives the job JSON (POST) once the job is terminal.
       responses:
         '202':
@@ -213,7 +214,9 @@ paths:
           description: The event stream.
           content:
             text/event-stream:
-              schema: {type: string}
+              schema:
+                type: object
+                description: The data of each event, a JSON object (the job, a Progress or a status change, as above).
         '204': {description: The job is terminal and the client has seen its final event.}
         '401': {$ref: '#/components/responses/Problem'}
         '404': {$ref: '#/components/responses/Problem'}
@@ -309,7 +312,7 @@ paths:
           description: OpenAPI 3.1 YAML.
           content:
             application/yaml:
-              schema: {type: string}
+              schema: {type: object, description: This document.}
   /:
     get:
       tags: [dashboard]
