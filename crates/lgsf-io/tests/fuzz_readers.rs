@@ -2,7 +2,7 @@
 //! in both byte orders, XYZ with and without normals, and the LAS, LAZ, E57 and PCD files of
 //! other programs in `tests/data/formats`) are mutated, byte-wise and by structure (numbers
 //! in headers made huge, zero or negative; type and format keywords swapped; ranges cut,
-//! repeated, spliced from another seed), and each input is parsed in memory. Every input must
+//! repeated, a range of the seed spliced in elsewhere), and each input is parsed in memory. Every input must
 //! end in a cloud that passed validation or a clean error (malformed, degenerate or unknown
 //! format, naming the file, one short line): no panic escapes, none takes more than
 //! [`MAX_SECONDS`], none allocates more than [`MAX_PEAK_BYTES`] at once.
@@ -118,7 +118,7 @@ const KEYWORDS: [&[&str]; 5] = [
     &["SIZE", "TYPE", "COUNT", "WIDTH", "HEIGHT", "POINTS", "FIELDS"],
 ];
 
-/// One mutation of `bytes` (with `other`, another seed, for splices).
+/// One mutation of `bytes` (with `other`, the unmutated seed, for splices).
 fn mutate(rng: &mut Rng, bytes: &mut Vec<u8>, other: &[u8]) {
     if bytes.is_empty() {
         bytes.push(rng.next() as u8);
@@ -293,35 +293,66 @@ fn check_one(name: &str, bytes: &[u8], tally: &mut Tally) {
     }
 }
 
+/// The mutated inputs of one seed, in order; the same sequence for the same `LGSF_FUZZ_SEED`,
+/// seed name and bytes, whatever else runs.
+struct Inputs<'a> {
+    rng: Rng,
+    original: &'a [u8],
+}
+
+impl<'a> Inputs<'a> {
+    fn of(seed: u64, name: &str, original: &'a [u8]) -> Self {
+        let by_name = name.bytes().fold(0xCBF2_9CE4_8422_2325u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01B3));
+        Self { rng: Rng(seed ^ by_name), original }
+    }
+}
+
+impl Iterator for Inputs<'_> {
+    type Item = Vec<u8>;
+
+    fn next(&mut self) -> Option<Vec<u8>> {
+        let mut bytes = self.original.to_vec();
+        for _ in 0..1 + self.rng.below(3) {
+            mutate(&mut self.rng, &mut bytes, self.original);
+        }
+        Some(bytes)
+    }
+}
+
+/// The default `LGSF_FUZZ_SEED`.
+const DEFAULT_SEED: u64 = 0x9E37_79B9_7F4A_7C15;
+
+/// Inputs the long runs found (seed name, input number under [`DEFAULT_SEED`]), replayed by
+/// every run: a LAZ file whose batch buffer was 4 GiB (record length 65,535).
+const FOUND: [(&str, usize); 1] = [("georef.laz", 37_482)];
+
 #[test]
 fn every_reader_survives_mutated_input_with_a_clean_answer_in_bounded_time_and_memory() {
     let per_seed: usize = std::env::var("LGSF_FUZZ_INPUTS").ok().and_then(|v| v.parse().ok()).unwrap_or(DEFAULT_INPUTS);
-    let seed: u64 = std::env::var("LGSF_FUZZ_SEED").ok().and_then(|v| v.parse().ok()).unwrap_or(0x9E37_79B9_7F4A_7C15);
+    let seed: u64 = std::env::var("LGSF_FUZZ_SEED").ok().and_then(|v| v.parse().ok()).unwrap_or(DEFAULT_SEED);
     // LGSF_FUZZ_SKIP: seeds to leave out, by name (comma-separated)
     let skip = std::env::var("LGSF_FUZZ_SKIP").unwrap_or_default();
-    let mut seeds = seeds();
-    seeds.retain(|(name, _)| !skip.split(',').any(|s| s.trim() == name));
+    let all = seeds();
+    let seeds: Vec<_> = all.iter().filter(|(name, _)| !skip.split(',').any(|s| s.trim() == name)).collect();
     // panics are counted by catch_unwind; the default hook would print each one
     let hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(|_| {}));
     let mut report = vec![format!("{:<22} {:>8} {:>9} {:>9} {:>11} {:>10}", "seed", "inputs", "accepted", "rejected", "slowest ms", "peak MiB")];
     let mut problems = Vec::new();
+    for (name, number) in FOUND {
+        let original = &all.iter().find(|(n, _)| n == name).expect("a seed of that name").1;
+        let mut tally = Tally::default();
+        check_one(name, &Inputs::of(DEFAULT_SEED, name, original).nth(number).unwrap(), &mut tally);
+        problems.extend(tally.problems.into_iter().map(|p| format!("{name} input {number} (found before): {p}")));
+    }
     for (index, (name, original)) in seeds.iter().enumerate() {
-        // each seed's sequence depends on its name only, so that LGSF_FUZZ_SKIP keeps the others'
-        let by_name = name.bytes().fold(0xCBF2_9CE4_8422_2325u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01B3));
-        let mut rng = Rng(seed ^ by_name);
-        let other = &seeds[(index + 1) % seeds.len()].1;
         let mut tally = Tally::default();
         eprintln!("fuzz_readers: {name}");
-        for iteration in 0..per_seed {
+        for (iteration, bytes) in Inputs::of(seed, name, original).take(per_seed).enumerate() {
             CURRENT.store(index * 1_000_000_000 + iteration, Ordering::Relaxed);
             if iteration > 0 && iteration % 10_000 == 0 {
                 // where a crash no hook can report (a stack overflow) happened, to within 10,000
                 eprintln!("fuzz_readers: {name}: {iteration} inputs");
-            }
-            let mut bytes = original.clone();
-            for _ in 0..1 + rng.below(3) {
-                mutate(&mut rng, &mut bytes, other);
             }
             check_one(name, &bytes, &mut tally);
         }
