@@ -53,7 +53,8 @@ impl ReadOnly {
 
 impl Drop for ReadOnly {
     fn drop(&mut self) {
-        let _ = Command::new("umount").arg(&self.0).status();
+        let unmounted = Command::new("umount").arg("-l").arg(&self.0).status();
+        assert!(unmounted.is_ok_and(|s| s.success()) || std::thread::panicking(), "the read-only bind mount stays");
     }
 }
 
@@ -86,7 +87,8 @@ fn a_full_then_read_only_data_directory_fails_clearly_and_recovers() {
     let dir = tempfile::tempdir().unwrap();
     let Some(disk) = Tmpfs::mount(&dir.path().join("disk"), "6m") else { return };
     let data = disk.0.join("data");
-    let server = TestServer::start(&data, &["--workers", "1"]);
+    // a fit whose result the full database could not record is rescued and re-run quickly
+    let server = TestServer::start(&data, &["--workers", "1", "--heartbeat-interval", "500ms", "--stale-after", "5s"]);
     let params = tiny(30, &["normals", "denoise", "mesh"]);
 
     // Fill it: every upload is accepted whole or refused with 507, never cut short.
@@ -109,7 +111,10 @@ fn a_full_then_read_only_data_directory_fails_clearly_and_recovers() {
     for id in &accepted {
         let job = wait_for(&server, id, 2 * MINUTE, |j| matches!(j["status"].as_str(), Some("succeeded" | "failed")));
         if job["status"] == "failed" {
-            assert!(job["error"].as_str().unwrap().contains("No space left on device"), "{job}");
+            // the fit's own failure, or, when the full database could not record it either,
+            // the rescuer's after its attempts
+            let error = job["error"].as_str().unwrap();
+            assert!(error.contains("No space left on device") || error.contains("giving up"), "{job}");
         }
     }
     assert_eq!(client().get(server.url("/health")).send().unwrap().status(), 200, "the server answers while full");

@@ -68,7 +68,8 @@ struct Layout {
 
 impl Layout {
     fn of(meta: &PcdMeta, name: &str) -> Result<Self, IoError> {
-        let values: u64 = meta.field_defs.iter().map(|f| f.count).fold(0, u64::saturating_add);
+        // padding never becomes a column (its bytes are bounded by the size checks)
+        let values: u64 = meta.field_defs.iter().filter(|f| !f.is_padding()).map(|f| f.count).fold(0, u64::saturating_add);
         if values > MAX_VALUES_PER_POINT {
             return Err(IoError::malformed(
                 name,

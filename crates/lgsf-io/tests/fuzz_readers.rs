@@ -341,8 +341,13 @@ fn every_reader_survives_mutated_input_with_a_clean_answer_in_bounded_time_and_m
     let mut problems = Vec::new();
     for (name, number) in FOUND {
         let original = &all.iter().find(|(n, _)| n == name).expect("a seed of that name").1;
+        let input = Inputs::of(DEFAULT_SEED, name, original).nth(number).unwrap();
+        // still the input that was found (a change to the mutations would replay another):
+        // its LAS header's point record length is 65,535
+        assert_eq!(input.get(105..107), Some(&[0xff, 0xff][..]), "FOUND no longer names the input it was found as");
+        CURRENT.store(number, Ordering::Relaxed);
         let mut tally = Tally::default();
-        check_one(name, &Inputs::of(DEFAULT_SEED, name, original).nth(number).unwrap(), &mut tally);
+        check_one(name, &input, &mut tally);
         problems.extend(tally.problems.into_iter().map(|p| format!("{name} input {number} (found before): {p}")));
     }
     for (index, (name, original)) in seeds.iter().enumerate() {

@@ -159,10 +159,12 @@ async fn create_job(
     let mut multipart = multipart.map_err(|e| {
         Problem::new(StatusCode::UNSUPPORTED_MEDIA_TYPE, "multipart_required", format!("expected multipart/form-data: {e}"))
     })?;
-    let (_receiving, others) = state.intake.receive();
+    let (receiving, others) = state.intake.receive();
     let idempotency_key = match admit(&state, &headers, others).await {
         Ok(key) => key,
         Err(problem) => {
+            // a refused upload is no longer one being received, however long it drains
+            drop(receiving);
             intake::drain(&mut multipart, max_bytes.saturating_add(MULTIPART_SLACK), state.config.upload_idle_timeout).await;
             return Err(problem);
         }
@@ -181,15 +183,16 @@ async fn create_job(
     };
     let webhook = check_webhook(upload.webhook.as_deref())?;
     let (staged, name, max_points) = (upload.staged.clone(), upload.file_name.clone(), state.config.max_points);
+    // the turn travels with the check: a client that goes away does not free it early
     let turn = state.intake.check_turn().await;
     let checked = tokio::task::spawn_blocking(move || {
+        let _turn = turn;
         let cloud = lgsf_io::read_point_cloud_named(&staged, &name)?;
         // a second capture must lie where the field's cloud lay
         let frame = init.as_ref().map(|(_, field)| field.check_cloud(&cloud.positions));
         Ok::<_, lgsf_io::IoError>(((cloud.len(), frame), init.map(|(bytes, _)| bytes)))
     })
     .await;
-    drop(turn);
     let (cloud_check, init) = checked.map_err(Problem::internal)?.map_err(|e| intake::cloud_problem(&e))?;
     let (points, frame) = cloud_check;
     if let Some(Err(e)) = frame {

@@ -73,13 +73,13 @@ impl Drop for Upload {
 #[derive(Debug)]
 pub struct Intake {
     receiving: std::sync::atomic::AtomicU64,
-    checks: tokio::sync::Semaphore,
+    checks: std::sync::Arc<tokio::sync::Semaphore>,
 }
 
 impl Default for Intake {
     fn default() -> Self {
         let cores = std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get);
-        Self { receiving: std::sync::atomic::AtomicU64::new(0), checks: tokio::sync::Semaphore::new(cores) }
+        Self { receiving: std::sync::atomic::AtomicU64::new(0), checks: std::sync::Arc::new(tokio::sync::Semaphore::new(cores)) }
     }
 }
 
@@ -100,9 +100,10 @@ impl Intake {
         (Receiving(self), others)
     }
 
-    /// Waits for a turn to check a cloud; the turn ends when the permit drops.
-    pub async fn check_turn(&self) -> tokio::sync::SemaphorePermit<'_> {
-        self.checks.acquire().await.expect("the check semaphore is never closed")
+    /// Waits for a turn to check a cloud; the turn ends when the permit drops (move it into
+    /// the blocking task that checks).
+    pub async fn check_turn(&self) -> tokio::sync::OwnedSemaphorePermit {
+        self.checks.clone().acquire_owned().await.expect("the check semaphore is never closed")
     }
 }
 

@@ -102,14 +102,24 @@ impl Storage {
         }
     }
 
-    /// Of a store error: SQLite's FULL (13) and READONLY (8) result codes, extended or not.
+    /// Of a store error: SQLite's FULL (13) and READONLY (8) result codes, extended or not;
+    /// PostgreSQL's SQLSTATE 53100 `disk_full` and 25006 `read_only_sql_transaction`.
     fn of_store(e: &crate::store::StoreError) -> Option<Self> {
         match e {
             crate::store::StoreError::Db(sqlx::Error::Database(db)) => {
-                match db.code().and_then(|c| c.parse::<i32>().ok()).map(|c| c & 0xff) {
-                    Some(13) => Some(Self::Full),
-                    Some(8) => Some(Self::ReadOnly),
-                    _ => None,
+                let code = db.code();
+                if db.try_downcast_ref::<sqlx::sqlite::SqliteError>().is_some() {
+                    match code.and_then(|c| c.parse::<i32>().ok()).map(|c| c & 0xff) {
+                        Some(13) => Some(Self::Full),
+                        Some(8) => Some(Self::ReadOnly),
+                        _ => None,
+                    }
+                } else {
+                    match code.as_deref() {
+                        Some("53100") => Some(Self::Full),
+                        Some("25006") => Some(Self::ReadOnly),
+                        _ => None,
+                    }
                 }
             }
             crate::store::StoreError::Db(sqlx::Error::Io(io)) => Self::of_io(io),
