@@ -68,8 +68,9 @@ struct Layout {
 
 impl Layout {
     fn of(meta: &PcdMeta, name: &str) -> Result<Self, IoError> {
+        let fields: Vec<_> = meta.field_defs.iter().filter(|f| !f.is_padding()).collect();
         // padding never becomes a column (its bytes are bounded by the size checks)
-        let values: u64 = meta.field_defs.iter().filter(|f| !f.is_padding()).map(|f| f.count).fold(0, u64::saturating_add);
+        let values: u64 = fields.iter().map(|f| f.count).fold(0, u64::saturating_add);
         if values > MAX_VALUES_PER_POINT {
             return Err(IoError::malformed(
                 name,
@@ -77,7 +78,6 @@ impl Layout {
                 format!("the PCD declares {values} values per point (COUNT); at most {MAX_VALUES_PER_POINT} are read"),
             ));
         }
-        let fields: Vec<_> = meta.field_defs.iter().filter(|f| !f.is_padding()).collect();
         let scalar = |wanted: &str| {
             fields
                 .iter()

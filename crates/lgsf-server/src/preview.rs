@@ -118,9 +118,7 @@ mod tests {
         assert_eq!(offset, [49_999.5, 0.0, 1.0]);
         let mut bytes = Vec::new();
         lgsf_io::write_point_cloud_ply(&mut bytes, &cloud, lgsf_io::PlyEncoding::BinaryLittleEndian).unwrap();
-        let dir = tempfile::tempdir().unwrap();
-        std::fs::write(dir.path().join("p.ply"), &bytes).unwrap();
-        let back = lgsf_io::read_point_cloud(&dir.path().join("p.ply")).unwrap();
+        let back = lgsf_io::parse_point_cloud(&bytes, lgsf_io::Format::Ply, "p.ply").unwrap();
         assert_eq!(back.len(), MAX_LAYER_POINTS + 2);
         let layers = back.extra.iter().find(|p| p.name == LAYER_PROPERTY).expect("layer property");
         let PropertyValues::U8(layers) = &layers.values else { panic!("layer is uchar") };

@@ -62,7 +62,7 @@ fn assets_version() -> String {
         digest.update(name.as_bytes());
         digest.update(hash);
     }
-    digest.finalize().iter().take(8).map(|b| format!("{b:02x}")).collect()
+    crate::intake::hex(&digest.finalize()[..8])
 }
 
 /// The page's policy: scripts, styles, data and workers from this origin only, plus the one
@@ -132,7 +132,7 @@ async fn asset(Path((version, file)): Path<(String, String)>, headers: HeaderMap
         return Problem::new(StatusCode::NOT_FOUND, "not_found", format!("the dashboard has no file `{file}`")).into_response();
     };
     // weak: the same tag names the file plain and gzipped (the compression layer's choice)
-    let etag = format!("W/\"{}\"", found.metadata.sha256_hash().iter().take(16).map(|b| format!("{b:02x}")).collect::<String>());
+    let etag = format!("W/\"{}\"", crate::intake::hex(&found.metadata.sha256_hash()[..16]));
     let caching = if version == page_data().version { "public, max-age=31536000, immutable" } else { "no-cache" };
     let fresh = headers.get(header::IF_NONE_MATCH).and_then(|v| v.to_str().ok()).is_some_and(|v| {
         v.split(',').any(|t| t.trim() == "*" || t.trim().trim_start_matches("W/") == etag.trim_start_matches("W/"))

@@ -63,7 +63,7 @@ export function when(time) {
 }
 
 /** A job's progress as {fraction, text}, from its `progress` object (or null). */
-export function progressOf(progress) {
+function progressOf(progress) {
   if (!progress) return { fraction: 0, text: 'waiting' };
   if (progress.stage === 'done') return { fraction: 1, text: 'done' };
   const total = Math.max(1, progress.total_steps);
@@ -76,7 +76,7 @@ export function statusBadge(status) {
   return el('span', { class: `status status-${status}` }, status);
 }
 
-/** A progress bar element with an accessible value; `update(progress)` moves it. */
+/** A progress bar element with an accessible value; `update(job)` moves it (full once the job succeeded). */
 export function progressBar(label) {
   const fill = el('span', { class: 'fill' });
   const text = el('span', { class: 'progress-text' });
@@ -84,8 +84,8 @@ export function progressBar(label) {
   const node = el('span', { class: 'progress-cell' }, bar, text);
   return {
     node,
-    update(progress) {
-      const { fraction, text: words } = progressOf(progress);
+    update(job) {
+      const { fraction, text: words } = progressOf(job.status === 'succeeded' ? { stage: 'done', step: 1, total_steps: 1 } : job.progress);
       fill.style.width = `${(fraction * 100).toFixed(1)}%`;
       bar.setAttribute('aria-valuenow', String(Math.round(fraction * 100)));
       bar.setAttribute('aria-valuetext', words);

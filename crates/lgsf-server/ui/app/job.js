@@ -57,7 +57,7 @@ export function showJob(main, id, unauthorized) {
     cancel.disabled = Boolean(job.cancel_requested);
     cancel.textContent = job.cancel_requested ? 'Cancel requested' : 'Cancel job';
     removeButton.hidden = !terminal;
-    bar.update(job.status === 'succeeded' ? { stage: 'done', step: 1, total_steps: 1 } : job.progress);
+    bar.update(job);
     const params = Object.entries(job.params).map(([k, v]) => `${k}: ${JSON.stringify(v)}`).join(', ') || 'defaults';
     facts.replaceChildren(
       ...fact('Job', el('span', { class: 'mono' }, job.id)),

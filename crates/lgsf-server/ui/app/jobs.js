@@ -111,7 +111,7 @@ export function showJobs(main, unauthorized) {
         tr.dataset.status = next.status;
         cells.status.replaceChildren(statusBadge(next.status), next.cancel_requested && next.status === 'processing' ? el('div', { class: 'muted' }, 'cancel requested') : '');
         const terminal = TERMINAL.includes(next.status);
-        bar.update(next.status === 'succeeded' ? { stage: 'done', step: 1, total_steps: 1 } : next.progress);
+        bar.update(next);
         cells.wait.textContent = duration(between(next.enqueued_at, next.started_at));
         cells.fit.textContent = next.started_at ? duration(between(next.started_at, next.finished_at)) : '–';
         cancel.hidden = terminal;
