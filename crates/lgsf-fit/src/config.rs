@@ -274,6 +274,13 @@ pub struct FitConfig {
     /// How many times its noise variance a jet's error variance is taken to be in
     /// `jet_blend` (1 to 100).
     pub jet_bias_factor: f64,
+    /// In `jet_blend`, the squared point spacings (0 to 100) by which the points' mean
+    /// squared distance from the field's zero set, pooled like the rest, may exceed what a
+    /// field that follows the surface leaves (0.8 of the jets' noise level) before the jets'
+    /// bias factor falls halfway to 1: where the points lie further from the field than their
+    /// noise explains, the field smooths detail the jets resolve, as on a dense scan (0: the
+    /// factor everywhere).
+    pub jet_bias_field_excess: f64,
     /// Points in each local plane fit, the point included (4 to 64).
     pub local_fit_neighbours: usize,
     /// Largest surface variation `lambda_min / sum lambda` (0 to 1/3) of a resolved patch.
@@ -383,6 +390,7 @@ impl FitConfig {
             jet_noise_factor: 1.5,
             jet_blend: false,
             jet_bias_factor: 4.0,
+            jet_bias_field_excess: 0.0,
             local_fit_neighbours: 10,
             local_fit_max_variation: 0.005,
             local_fit_min_disagreement_deg: 15.0,
@@ -467,13 +475,16 @@ impl FitConfig {
             // After the sign check, a clean or low-noise cloud's directions are averaged with
             // their jets' by what each is measured to miss: the jets win
             // where a dense cloud resolves what the field smooths, the field where the noise
-            // is large against the spacing (BENCHMARKS.md, "Field or jet, point by point").
+            // is large against the spacing (BENCHMARKS.md, "Field or jet, point by point"),
+            // and where the points lie further from the field than their noise explains, as on
+            // a dense scan's detail (BENCHMARKS.md, "Field or jet on a dense scan").
             Preset::Default => Self {
                 max_iter: 35_000,
                 warm_up: 3_500,
                 knn_k: 4,
                 jet_directions: true,
                 jet_blend: true,
+                jet_bias_field_excess: 0.001,
                 ..small_batch.clone()
             },
             // 1,500 steps for every cloud from the learned initialization; on clean and
@@ -629,9 +640,10 @@ impl FitConfig {
             && (0.0..=1.0 / 3.0).contains(&self.local_fit_max_variation)
             && (0.0..=90.0).contains(&self.local_fit_min_disagreement_deg)
             && (1.0..=100.0).contains(&self.jet_noise_factor)
-            && (1.0..=100.0).contains(&self.jet_bias_factor);
+            && (1.0..=100.0).contains(&self.jet_bias_factor)
+            && (0.0..=100.0).contains(&self.jet_bias_field_excess);
         if !local_ok {
-            return fail("local_fit_neighbours must be in 4..=64, local_fit_max_variation in [0, 1/3], local_fit_min_disagreement_deg in [0, 90], and jet_noise_factor and jet_bias_factor in [1, 100]");
+            return fail("local_fit_neighbours must be in 4..=64, local_fit_max_variation in [0, 1/3], local_fit_min_disagreement_deg in [0, 90], jet_noise_factor and jet_bias_factor in [1, 100], and jet_bias_field_excess in [0, 100]");
         }
         let outliers_ok = (4..=64).contains(&self.outlier_neighbours)
             && (2.0..=100.0).contains(&self.outlier_global_ratio)
@@ -809,11 +821,15 @@ mod tests {
     #[test]
     fn default_takes_jets_where_they_resolve_the_surface() {
         let c = FitConfig::preset(Preset::Default);
-        assert_eq!((c.jet_directions, c.jet_blend, c.jet_bias_factor), (true, true, 4.0));
+        assert_eq!((c.jet_directions, c.jet_blend, c.jet_bias_factor, c.jet_bias_field_excess), (true, true, 4.0, 0.001));
         assert!(!c.adapted_to_noise(1.0).jet_directions, "noisy clouds keep the field's directions");
         for factor in [0.5, 101.0] {
             assert!(FitConfig::from_params(&serde_json::json!({"jet_bias_factor": factor})).is_err());
         }
+        for excess in [-0.001, 101.0, f64::NAN] {
+            assert!(FitConfig { jet_bias_field_excess: excess, ..c.clone() }.validate().is_err(), "{excess}");
+        }
+        assert_eq!(FitConfig::preset(Preset::Fast).jet_bias_field_excess, 0.0, "fast does not blend");
     }
 
     #[test]

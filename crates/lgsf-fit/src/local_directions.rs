@@ -44,17 +44,56 @@ pub(crate) fn take_jets(normals: &mut [[f32; 3]], jets: &[Option<LocalJet>]) -> 
 /// in [`blend_jets`].
 pub(crate) const BLEND_NEIGHBOURS: usize = 64;
 
+/// The neighbour whose distance is a point's local spacing in [`blend_jets`].
+const BLEND_SPACING_NEIGHBOUR: usize = 4;
+
+/// Share of the jets' noise level (a residual variance) that the squared distances of the
+/// points from the field's zero set reach where the field follows the surface: a smooth fit
+/// takes up part of the noise it is fitted through, so its residual is below the noise
+/// level (0.4 to 0.9 of it, median 0.6 to 0.7, on the 20K-point low-noise public clouds,
+/// whose fields are better than their jets; BENCHMARKS.md, "Field or jet on a dense scan").
+const FOLLOWED_NOISE_SHARE: f64 = 0.8;
+
+/// How [`blend_jets`] weighs a jet's error.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct BlendParams {
+    /// How many times its noise variance a jet's error variance is where the field follows
+    /// the points as closely as their noise allows.
+    pub bias_factor: f64,
+    /// Squared local spacings by which the points' mean squared distance from the field's
+    /// zero set may exceed [`FOLLOWED_NOISE_SHARE`] of their noise level before the bias
+    /// factor falls halfway to 1 (0: `bias_factor` everywhere).
+    pub field_excess: f64,
+}
+
+impl BlendParams {
+    /// The bias factor where the points lie `excess` squared spacings further from the field's
+    /// zero set, on average, than their noise explains.
+    fn bias_factor_at(&self, excess: f64) -> f64 {
+        if self.field_excess <= 0.0 {
+            return self.bias_factor;
+        }
+        1.0 + (self.bias_factor - 1.0) / (1.0 + excess.max(0.0) / self.field_excess)
+    }
+}
+
 /// Each unit normal (the field's, or a local plane's) averaged with its jet, signed to its
-/// side, by inverse error variances: the jet's is `bias_factor` times its noise variance
-/// (what the fit does not model adds to what the noise leaves),
-/// the field's what is left of the squared angle between the two once the jet's is taken out,
-/// both pooled over the [`BLEND_NEIGHBOURS`] nearest points that face the point's way. Where
-/// the field smooths detail a dense cloud resolves, it disagrees with the jets by more than
-/// their noise explains and the jets win; where the noise is large against the spacing, the
-/// jets' variance is and the field keeps its direction. Returns how many normals took more
-/// than half of their jet's direction.
-pub(crate) fn blend_jets(points: &[[f32; 3]], normals: &mut [[f32; 3]], jets: &[Option<LocalJet>], index: &PointIndex, bias_factor: f64) -> usize {
+/// side, by inverse error variances: the jet's is its noise variance times a bias factor
+/// (what the fit does not model adds to what the noise leaves), the field's what is left of
+/// the squared angle between the two once the jet's is taken out, both pooled over the
+/// [`BLEND_NEIGHBOURS`] nearest points that face the point's way. Where the field smooths
+/// detail a dense cloud resolves, it disagrees with the jets by more than their noise
+/// explains and the jets win; where the noise is large against the spacing, the jets'
+/// variance is and the field keeps its direction. The bias factor falls towards 1 where the
+/// points lie further from the field's zero set than their noise explains (`offsets`: the
+/// field's value at each point, its distance from the zero set; `params`): there the field
+/// does not follow the surface the points resolve, as on a dense scan's fine detail, and
+/// the jets are as good as their noise says. Returns how many normals took more than half
+/// of their jet's direction.
+pub(crate) fn blend_jets(points: &[[f32; 3]], normals: &mut [[f32; 3]], jets: &[Option<LocalJet>], index: &PointIndex, params: BlendParams, offsets: &[f32]) -> usize {
     assert_eq!(normals.len(), jets.len(), "one jet per normal");
+    assert_eq!(offsets.len(), jets.len(), "one offset per normal");
+    let spacing = if params.field_excess > 0.0 { index.kth_neighbor_distances(points, BLEND_SPACING_NEIGHBOUR) } else { vec![0.0; points.len()] };
     let signed: Vec<Option<[f32; 3]>> = normals.iter().zip(jets).map(|(n, jet)| jet.map(|jet| if dot(*n, jet.normal) < 0.0 { jet.normal.map(|c| -c) } else { jet.normal })).collect();
     let squared_angle: Vec<f64> = normals.iter().zip(&signed).map(|(n, jet)| jet.map_or(0.0, |jet| f64::from(dot(*n, jet).clamp(-1.0, 1.0)).acos().powi(2))).collect();
     let sides: &[[f32; 3]] = normals;
@@ -65,17 +104,23 @@ pub(crate) fn blend_jets(points: &[[f32; 3]], normals: &mut [[f32; 3]], jets: &[
                 return 0.0;
             }
             let (mut disagreement, mut variance, mut count) = (0.0, 0.0, 0usize);
+            let (mut offset, mut noise, mut spaced) = (0.0, 0.0, 0.0);
             for j in facing_nearest(points, Some(sides), index, i, BLEND_NEIGHBOURS) {
                 let Some(other) = jets[j as usize] else { continue };
                 disagreement += squared_angle[j as usize];
                 variance += f64::from(other.variance);
+                offset += f64::from(offsets[j as usize]).powi(2);
+                noise += f64::from(other.noise_level);
+                spaced += f64::from(spacing[j as usize]).powi(2);
                 count += 1;
             }
             if count == 0 {
                 return 0.0;
             }
-            let jet_error = bias_factor * variance / count as f64;
-            let field_error = (disagreement / count as f64 - jet_error).max(0.0);
+            let count = count as f64;
+            let excess = if spaced > 0.0 { (offset - FOLLOWED_NOISE_SHARE * noise) / spaced } else { 0.0 };
+            let jet_error = params.bias_factor_at(excess) * variance / count;
+            let field_error = (disagreement / count - jet_error).max(0.0);
             if field_error + jet_error > 0.0 { field_error / (field_error + jet_error) } else { 0.0 }
         })
         .collect();
@@ -143,44 +188,77 @@ mod tests {
     #[test]
     fn jets_replace_wherever_they_exist_on_the_normals_side() {
         let (c20, s20) = (20f32.to_radians().cos(), 20f32.to_radians().sin());
-        let jet = |normal| Some(LocalJet { normal, neighbours: 30, variance: 0.0 });
+        let jet = |normal| Some(LocalJet { normal, neighbours: 30, variance: 0.0, noise_level: 0.0 });
         let mut normals = vec![[s20, 0.0, -c20], [s20, 0.0, c20], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]];
         let jets = [jet([0.0, 0.0, 1.0]), None, jet([0.0, 0.0, 1.0]), jet([0.0, 0.0, -1.0])];
         assert_eq!(take_jets(&mut normals, &jets), 3);
         assert_eq!(normals, vec![[0.0, 0.0, -1.0], [s20, 0.0, c20], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]);
     }
 
-    /// Blends on a 10 x 10 grid where every point has the same field normal, 10 degrees off
-    /// its jet's `[0, 0, 1]` (each point's jet given by `jet`), so the pooled means are one
-    /// point's values: the angle of each result from the jet, in degrees.
-    fn blended(jet: impl Fn(usize) -> Option<LocalJet>, bias_factor: f64) -> (Vec<f64>, usize) {
+    /// Blends on a 10 x 10 grid of spacing 0.01 where every point has the same field normal,
+    /// 10 degrees off its jet's `[0, 0, 1]` (each point's jet given by `jet`), and lies
+    /// `offset` from the field's zero set, so the pooled means are one point's values: the
+    /// angle of each result from the jet, in degrees.
+    fn blended(jet: impl Fn(usize) -> Option<LocalJet>, offset: f32, params: BlendParams) -> (Vec<f64>, usize) {
         let points: Vec<[f32; 3]> = (0..100).map(|i| [(i % 10) as f32 * 0.01, (i / 10) as f32 * 0.01, 0.0]).collect();
         let (c10, s10) = (10f32.to_radians().cos(), 10f32.to_radians().sin());
         let mut normals = vec![[s10, 0.0, c10]; 100];
         let jets: Vec<Option<LocalJet>> = (0..100).map(jet).collect();
-        let taken = blend_jets(&points, &mut normals, &jets, &PointIndex::new(&points), bias_factor);
+        let taken = blend_jets(&points, &mut normals, &jets, &PointIndex::new(&points), params, &[offset; 100]);
         (normals.iter().map(|n| f64::from(n[0].atan2(n[2])).to_degrees()).collect(), taken)
     }
 
+    /// A jet of noise deviation `variance_deg` (degrees) at the noise level `noise_level`.
+    fn jet_of(variance_deg: f64, noise_level: f32) -> Option<LocalJet> {
+        Some(LocalJet { normal: [0.0, 0.0, -1.0], neighbours: 30, variance: variance_deg.to_radians().powi(2) as f32, noise_level })
+    }
+
+    /// The angle from the jet of the unit mean of the jet's and the field's (10 degrees off)
+    /// directions with weight `w` on the jet.
+    fn mean_angle(w: f64) -> f64 {
+        let theta = 10f64.to_radians();
+        ((1.0 - w) * theta.sin()).atan2(w + (1.0 - w) * theta.cos()).to_degrees()
+    }
+
+    const FACTOR_3: BlendParams = BlendParams { bias_factor: 3.0, field_excess: 0.0 };
+
     #[test]
     fn a_jet_is_weighed_against_the_field_by_what_each_is_measured_to_miss() {
-        let jet = |variance_deg: f64| Some(LocalJet { normal: [0.0, 0.0, -1.0], neighbours: 30, variance: variance_deg.to_radians().powi(2) as f32 });
-        let factor = 3.0;
+        let jet = |variance_deg: f64| jet_of(variance_deg, 0.0);
         // a noise-free jet: the field's 10 degrees are all its own error, the jet is taken
-        let (angles, taken) = blended(|_| jet(0.0), factor);
+        let (angles, taken) = blended(|_| jet(0.0), 0.0, FACTOR_3);
         assert!(angles.iter().all(|a| a.abs() < 1e-3) && taken == 100, "{angles:?}");
         // a jet whose error (3 x 6^2 = 108 square degrees) explains the 100 of disagreement
-        let (angles, taken) = blended(|_| jet(6.0), factor);
+        let (angles, taken) = blended(|_| jet(6.0), 0.0, FACTOR_3);
         assert!(angles.iter().all(|a| (a - 10.0).abs() < 1e-3) && taken == 0, "{angles:?}");
         // 3 x 4^2 = 48 of the 100 square degrees are the jet's, 52 the field's: weight 0.52
         // for the jet; the unit mean of the two directions is then 4.80 degrees from the jet
-        let (w, theta) = (0.52f64, 10f64.to_radians());
-        let expected = ((1.0 - w) * theta.sin()).atan2(w + (1.0 - w) * theta.cos()).to_degrees();
-        let (angles, taken) = blended(|_| jet(4.0), factor);
+        let expected = mean_angle(0.52);
+        let (angles, taken) = blended(|_| jet(4.0), 0.0, FACTOR_3);
         assert!(angles.iter().all(|a| (a - expected).abs() < 1e-3) && taken == 100, "{expected}: {angles:?}");
         // a point without a jet keeps the field's direction
-        let (angles, taken) = blended(|i| if i == 5 { None } else { jet(0.0) }, factor);
+        let (angles, taken) = blended(|i| if i == 5 { None } else { jet(0.0) }, 0.0, FACTOR_3);
         assert!((angles[5] - 10.0).abs() < 1e-3 && taken == 99, "{angles:?}");
+    }
+
+    #[test]
+    fn points_off_the_field_trust_their_jets_more() {
+        let params = BlendParams { field_excess: 0.001, ..FACTOR_3 };
+        // the factor falls halfway at the excess given, and is whole without one
+        assert!((params.bias_factor_at(0.001) - 2.0).abs() < 1e-12 && (params.bias_factor_at(-1.0) - 3.0).abs() < 1e-12);
+        // points as far from the field as a field that follows the surface leaves them (0.8
+        // of the noise level): the factor is whole, as without the rule (weight 0.52)
+        let level = 1e-6f32;
+        let followed = (FOLLOWED_NOISE_SHARE as f32 * level).sqrt();
+        let (angles, _) = blended(|_| jet_of(4.0, level), followed, params);
+        assert!(angles.iter().all(|a| (a - mean_angle(0.52)).abs() < 1e-3), "{angles:?}");
+        // points 5 spacings off the field (an excess of about 25 squared spacings against
+        // 0.001): the factor is 1, 16 of the 100 square degrees the jet's: weight 0.84
+        let (angles, _) = blended(|_| jet_of(4.0, level), 0.05, params);
+        assert!(angles.iter().all(|a| (a - mean_angle(0.84)).abs() < 1e-3), "{angles:?}");
+        // without the rule the same points keep the factor
+        let (angles, _) = blended(|_| jet_of(4.0, level), 0.05, FACTOR_3);
+        assert!(angles.iter().all(|a| (a - mean_angle(0.52)).abs() < 1e-3), "{angles:?}");
     }
 
     #[test]

@@ -3,7 +3,7 @@
 
 use crate::convergence::{ConvergenceParams, ConvergenceWatch, StopReason, TrainingPlan};
 use crate::inference::{aggregate_normals, project_points, sample_field, Aggregation, FieldSample, EVAL_CHUNK};
-use crate::local_directions::{blend_jets, take_jets, take_resolved_planes, LocalFitParams};
+use crate::local_directions::{blend_jets, take_jets, take_resolved_planes, BlendParams, LocalFitParams};
 use crate::network::{Mlp, Workspace};
 use crate::orientation::{check_orientation, face_viewpoints, OrientationCheck, OrientationParams, PointContext};
 use crate::train::{Schedule, Trainer, TrainingSet};
@@ -457,7 +457,7 @@ fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], f: &[f32], viewpoi
         // each point's jet among the points on its side: the two sides of a thin wall apart
         let jets = adaptive_jets(points, Some(&normals), &index, config.jet_noise_factor);
         if config.jet_blend {
-            blend_jets(points, &mut normals, &jets, &index, config.jet_bias_factor)
+            blend_jets(points, &mut normals, &jets, &index, BlendParams { bias_factor: config.jet_bias_factor, field_excess: config.jet_bias_field_excess }, f)
         } else {
             take_jets(&mut normals, &jets)
         }

@@ -58,6 +58,10 @@ pub struct LocalJet {
     /// residual variance carried through the least-squares solution to its two slopes at
     /// the point. What the fit does not model (a crease, higher-order terms) is not in it.
     pub variance: f32,
+    /// The point's local noise level: the residual variance (squared units of the cloud's
+    /// coordinates) its noise explains, the median over its nearest points of their small
+    /// jets' residual variances.
+    pub noise_level: f32,
 }
 
 /// One jet fit: its normal at the point, the residual variance of the fit and the variance
@@ -115,7 +119,7 @@ pub fn adaptive_jets(points: &[[f32; 3]], sides: Option<&[[f32; 3]]>, index: &Po
                 .find(|(jet, _)| jet.explained_by(level, noise_factor))
                 .or_else(|| fitted(smallest.min(near.len())))?;
             let (jet, neighbours) = chosen;
-            Some(LocalJet { normal: jet.normal.map(|c| c as f32), neighbours, variance: jet.variance as f32 })
+            Some(LocalJet { normal: jet.normal.map(|c| c as f32), neighbours, variance: jet.variance as f32, noise_level: level as f32 })
         })
         .collect()
 }
@@ -333,6 +337,10 @@ mod tests {
         let residual = fit_jet(p, &near).unwrap().residual;
         let expected = f64::from(sigma).powi(2);
         assert!((residual / expected - 1.0).abs() < 0.4, "{residual} for sigma^2 {expected}");
+        // and so does each point's noise level, the median of its neighbours' 15-point jets'
+        let levels: Vec<f64> = jets.iter().map(|j| f64::from(j.noise_level) / expected).collect();
+        let mean_level = levels.iter().sum::<f64>() / levels.len() as f64;
+        assert!((mean_level - 1.0).abs() < 0.2, "mean noise level {mean_level} sigma^2");
     }
 
     #[test]
