@@ -11,7 +11,7 @@ const MAX_DENOISE_ROUNDS: usize = 10;
 const MAX_TIME_BUDGET_S: f64 = 30.0 * 86_400.0;
 
 /// The fields the noisy profile replaces, with their `noisy_*` counterparts.
-const NOISY_COUNTERPARTS: [(&str, &str); 11] = [
+const NOISY_COUNTERPARTS: [(&str, &str); 12] = [
     ("max_iter", "noisy_max_iter"),
     ("knn_k", "noisy_knn_k"),
     ("kappa", "noisy_kappa"),
@@ -21,6 +21,7 @@ const NOISY_COUNTERPARTS: [(&str, &str); 11] = [
     ("orientation_evidence", "noisy_orientation_evidence"),
     ("orientation_threshold", "noisy_orientation_threshold"),
     ("orient_globally", "noisy_orient_globally"),
+    ("orient_stacked_layers", "noisy_orient_stacked_layers"),
     ("local_fit", "noisy_local_fit"),
     ("jet_directions", "noisy_jet_directions"),
 ];
@@ -235,6 +236,8 @@ pub struct FitConfig {
     pub noisy_local_fit: bool,
     /// `orient_globally` for a noisy cloud.
     pub noisy_orient_globally: bool,
+    /// `orient_stacked_layers` for a noisy cloud.
+    pub noisy_orient_stacked_layers: bool,
     /// Refits on the denoised cloud after the first projection (at most 10).
     pub denoise_rounds: usize,
     /// Flip the normals whose sign the cloud's visibility contradicts: each point is looked
@@ -293,6 +296,14 @@ pub struct FitConfig {
     /// Off for noisy clouds in every preset (`noisy_orient_globally`): there the points no
     /// view decides keep the field's sign.
     pub orient_globally: bool,
+    /// After the visibility check (when it flips), turn the normals of a layer that points
+    /// into another layer just in front of it facing the same way: along a line through a
+    /// closed surface the crossings alternate in direction, so of two stacked layers that
+    /// face the same way one is wrong, and it is the one that points into the other where
+    /// a field merged the two sides of a thin part or filled a thin gap between parts
+    /// (BENCHMARKS.md, "Stacked layers"). Off for noisy clouds in every preset
+    /// (`noisy_orient_stacked_layers`), whose noise puts points in front of each other.
+    pub orient_stacked_layers: bool,
     /// Where the scanner stood, in the input's coordinates: every normal is turned to face
     /// it (`n . (viewpoint - p) >= 0`) instead of taking the visibility check's sign. For a
     /// single capture, an open surface whose sides the field alone cannot tell.
@@ -395,6 +406,8 @@ impl FitConfig {
             local_fit_max_variation: 0.005,
             local_fit_min_disagreement_deg: 15.0,
             orient_globally: false,
+            orient_stacked_layers: false,
+            noisy_orient_stacked_layers: false,
             viewpoint: None,
             orient_to_sensors: false,
             orientation_views: 64,
@@ -449,6 +462,10 @@ impl FitConfig {
             orient_by_visibility: true,
             orientation_evidence: SignEvidence::Sheets,
             orientation_threshold: 0.5,
+            // Where a clean cloud's field merged the two sides of a wall about a spacing thick
+            // or filled a gap of a few, one side points into the other; the views cannot see
+            // it (BENCHMARKS.md, "Stacked layers").
+            orient_stacked_layers: true,
             noisy_orient_by_visibility: true,
             noisy_orientation_evidence: SignEvidence::Sides,
             noisy_orientation_threshold: 0.3,
@@ -523,7 +540,7 @@ impl FitConfig {
     /// override, rejects unknown keys and invalid values. `max_iter` given without `warm_up`
     /// scales the preset's warm-up by the same factor. A field the noisy profile replaces
     /// (`max_iter`, `knn_k`, `kappa`, `theta_deg`, `denoise_rounds`, `orient_by_visibility`,
-    /// `orientation_evidence`, `orientation_threshold`, `orient_globally`, `local_fit`,
+    /// `orientation_evidence`, `orientation_threshold`, `orient_globally`, `orient_stacked_layers`, `local_fit`,
     /// `jet_directions`), given without its `noisy_*` counterpart, sets both: an explicit
     /// value is meant for every cloud.
     pub fn from_params(params: &serde_json::Value) -> Result<Self, ConfigError> {
@@ -689,6 +706,7 @@ impl FitConfig {
             orientation_threshold: self.noisy_orientation_threshold,
             local_fit: self.noisy_local_fit,
             orient_globally: self.noisy_orient_globally,
+            orient_stacked_layers: self.noisy_orient_stacked_layers,
             jet_directions: self.noisy_jet_directions,
             ..self.clone()
         }
@@ -925,7 +943,11 @@ mod tests {
             assert!(noisy.orient_by_visibility && !noisy.local_fit);
             assert_eq!((noisy.orientation_evidence, noisy.orientation_threshold), (SignEvidence::Sides, 0.3));
             assert!(c.orient_globally && !noisy.orient_globally, "a noisy cloud keeps its field's sign where no view decides");
+            assert!(c.orient_stacked_layers && !noisy.orient_stacked_layers, "noise puts points in front of each other");
         }
+        assert!(!FitConfig::paper().orient_stacked_layers);
+        let on = FitConfig::from_params(&serde_json::json!({"orient_stacked_layers": true})).unwrap();
+        assert!(on.adapted_to_noise(1.0).orient_stacked_layers, "an explicit value reaches noisy clouds");
         let paper = FitConfig::paper();
         assert!(!paper.local_fit && !paper.adapted_to_noise(1.0).local_fit, "the paper's method is unchanged");
         let c = FitConfig::from_params(&serde_json::json!({"orientation_evidence": "neighbours", "local_fit": true})).unwrap();

@@ -117,6 +117,9 @@ pub struct FitSummary {
     /// with `FitConfig::jet_blend` more than half their jet's; the rest keep the field's
     /// (or a local plane's).
     pub jet_points: usize,
+    /// Normals turned at the end because they pointed into a layer just in front of them that
+    /// faces their way (`FitConfig::orient_stacked_layers`); not in `orientation_flipped`.
+    pub stacked_layer_turns: usize,
     /// Training steps run, all rounds together (the field and every denoising refit).
     pub steps_run: usize,
     /// Why the field's training (the first round) ended.

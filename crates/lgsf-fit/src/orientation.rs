@@ -31,6 +31,14 @@
 //! region the field signed wrong is turned beyond what the views reach, and where the field
 //! is right and unseen it stays (a whole-cloud sign, kept for clean clouds, cannot tell the
 //! two apart on a noisy one).
+//!
+//! What no view tells apart is a wall about a spacing thick whose two sides the field merged
+//! (or a gap of a few spacings it filled): the views that reach the inner side see it through
+//! the outer one and agree with the wrong sign. Geometry does: along a line through a closed
+//! surface the crossings alternate between leaving and entering, so the layers next to a
+//! point along its normal face the other way. A layer that points into another just in front
+//! of it facing the same way is the wrong one of the two ([`stacked_layer_turns`], for clean
+//! and low-noise clouds, whose points do not lie in front of each other by noise).
 
 use lgsf_geom::{splat_visibility_votes, visibility_votes, LocalPlane, PointIndex, SplatParams, VisibilityParams, VisibilityVotes};
 use rayon::prelude::*;
@@ -98,6 +106,30 @@ const DISC_RADIUS_RANGE: (f32, f32) = (1.5, 4.0);
 /// face on.
 const MIN_FLIP_WEIGHT: f32 = 1.0;
 
+/// Nearest points (the point excluded) searched for another layer in front of a point.
+const STACK_NEIGHBOURS: usize = 16;
+
+/// Least distance, in point spacings, along a point's normal of a neighbour on another layer:
+/// more than the half spacing a sheet's own points keep to each other's tangent planes.
+const STACK_MIN_OFFSET: f32 = 0.6;
+
+/// Largest distance from a point's normal line of a neighbour on the layer in front, per
+/// unit of its distance along the normal (within about 37 degrees of the line): a curved
+/// surface's own points lie off to the side.
+const STACK_MAX_SLANT: f32 = 0.75;
+
+/// Nearest points (the point excluded) among which a point's own layer is found: those that
+/// would share its sheet, within `SHEET_MAX_OFFSET` spacings of its tangent plane and facing
+/// its way by `SHEET_MIN_COSINE`.
+const LAYER_NEIGHBOURS: usize = 32;
+
+/// Fewest points of its own layer (the point included) for a point's layer to decide.
+const LAYER_MIN_POINTS: usize = 6;
+
+/// Share of its layer whose points point into a same-facing layer above which a point is
+/// turned: a lone point in front of a curved neighbourhood turns nothing.
+const STACKED_SHARE: f32 = 0.5;
+
 /// Pooled evidence at which the confidence is halfway between "no evidence" (0.5) and the
 /// share of agreeing evidence: about one view's worth for each pooled neighbour.
 const EVIDENCE_SCALE: f32 = POOLED_NEIGHBOURS as f32;
@@ -148,8 +180,7 @@ pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], i
     let stride = (n / SPACING_SAMPLES).max(1);
     let (mut votes, spacing) = match params.evidence {
         SignEvidence::Neighbours | SignEvidence::Sides => {
-            let sample: Vec<[f32; 3]> = points.iter().step_by(stride).copied().collect();
-            let spacing = median(&mut index.kth_neighbor_distances(&sample, SPACING_NEIGHBOUR));
+            let spacing = median_spacing(points, index);
             (visibility_votes(points, normals, spacing, &VisibilityParams { views: params.views, ..VisibilityParams::default() }), spacing)
         }
         SignEvidence::Sheets => {
@@ -343,6 +374,65 @@ fn sheets(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, spacing
         .collect()
 }
 
+/// The median distance of `points` to their `SPACING_NEIGHBOUR`-th neighbour, over at most
+/// `SPACING_SAMPLES` evenly strided ones.
+fn median_spacing(points: &[[f32; 3]], index: &PointIndex) -> f32 {
+    let sample: Vec<[f32; 3]> = points.iter().step_by((points.len() / SPACING_SAMPLES).max(1)).copied().collect();
+    median(&mut index.kth_neighbor_distances(&sample, SPACING_NEIGHBOUR))
+}
+
+/// Turns the outward unit `normals` of `points` that point into another layer facing their
+/// way just in front of them ([`stacked_layer_turns`]), each point's `confidence` with its
+/// sign (the views' agreement with the new sign); returns how many were turned. Run after
+/// the directions are final, whose sharper agreement across a layer finds more of them.
+pub(crate) fn turn_stacked_layers(points: &[[f32; 3]], normals: &mut [[f32; 3]], index: &PointIndex, confidence: &mut [f32]) -> usize {
+    let turns = stacked_layer_turns(points, normals, index, median_spacing(points, index));
+    let mut turned = 0;
+    for ((normal, c), _) in normals.iter_mut().zip(confidence.iter_mut()).zip(&turns).filter(|(_, &turn)| turn) {
+        *normal = normal.map(|v| -v);
+        *c = 1.0 - *c;
+        turned += 1;
+    }
+    turned
+}
+
+/// Which of the outward unit `normals` of `points` (`spacing` apart) to turn because they
+/// point into another layer that faces their way. A point is flagged when one of its
+/// `STACK_NEIGHBOURS` nearest lies more than `STACK_MIN_OFFSET` spacings in front of it along
+/// its normal, within `STACK_MAX_SLANT` of the normal line, with a normal that agrees with its
+/// own (`SHEET_MIN_COSINE`); it is turned when more than `STACKED_SHARE` of its own layer is
+/// flagged (its `LAYER_NEIGHBOURS` nearest within `SHEET_MAX_OFFSET` spacings of its tangent
+/// plane and facing its way, itself included, at least `LAYER_MIN_POINTS` of them). Of two
+/// stacked layers facing the same way exactly one is wrong: the one that points into the
+/// other where they enclose a wall, as where a field merged a wall's sides. Where they
+/// enclose a gap the rule would turn the right one; but a field that fills a gap gets both
+/// of its sides wrong, and each then points into the far side of its own wall.
+fn stacked_layer_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, spacing: f32) -> Vec<bool> {
+    let k = LAYER_NEIGHBOURS.max(STACK_NEIGHBOURS) + 1;
+    let neighbours = index.nearest_batch(points, k);
+    let row = |i: usize| neighbours[i * k..(i + 1) * k].iter().map(|&j| j as usize).filter(move |&j| j != i);
+    let offset = |i: usize, j: usize| [points[j][0] - points[i][0], points[j][1] - points[i][1], points[j][2] - points[i][2]];
+    let flagged: Vec<bool> = (0..points.len())
+        .into_par_iter()
+        .map(|i| {
+            row(i).take(STACK_NEIGHBOURS).any(|j| {
+                let d = offset(i, j);
+                let along = dot(d, normals[i]);
+                let across = (dot(d, d) - along * along).max(0.0).sqrt();
+                along > STACK_MIN_OFFSET * spacing && across < STACK_MAX_SLANT * along && dot(normals[i], normals[j]) > SHEET_MIN_COSINE
+            })
+        })
+        .collect();
+    (0..points.len())
+        .into_par_iter()
+        .map(|i| {
+            let layer = row(i).take(LAYER_NEIGHBOURS).filter(|&j| dot(offset(i, j), normals[i]).abs() < SHEET_MAX_OFFSET * spacing && dot(normals[i], normals[j]) > SHEET_MIN_COSINE);
+            let (members, in_front) = layer.fold((1usize, usize::from(flagged[i])), |(m, f), j| (m + 1, f + usize::from(flagged[j])));
+            members >= LAYER_MIN_POINTS && in_front as f32 > STACKED_SHARE * members as f32
+        })
+        .collect()
+}
+
 /// Confidence from the pooled evidence ratio `agreement` (in [-1, 1], positive when the views
 /// agree with the sign) and its weight: 0.5 without evidence, `(1 + agreement) / 2` with much.
 fn confidence_of(agreement: f32, weight: f32) -> f32 {
@@ -479,6 +569,47 @@ mod tests {
         let check = check_orientation(&points, &mut normals, &index, FLIP, PointContext::default());
         assert_eq!(normals, truth);
         assert_eq!(check.flipped, points.iter().filter(|p| p[2] <= 0.3).count());
+    }
+
+    /// A plate's two sides: square grids of 40 x 40 points 0.01 apart, at z = 0 and z = `gap`.
+    fn plate(gap: f32) -> Vec<[f32; 3]> {
+        [0.0, gap].iter().flat_map(|&z| (0..1600).map(move |k| [0.01 * (k % 40) as f32, 0.01 * (k / 40) as f32, z])).collect()
+    }
+
+    #[test]
+    fn the_side_that_points_into_a_same_facing_side_is_turned() {
+        // a field that merged a plate 1.1 spacings thick: both sides face +z, so the lower one
+        // points into the upper one
+        let points = plate(0.011);
+        let index = PointIndex::new(&points);
+        let mut normals = vec![[0.0f32, 0.0, 1.0]; points.len()];
+        let mut confidence = vec![0.8f32; points.len()];
+        assert_eq!(turn_stacked_layers(&points, &mut normals, &index, &mut confidence), 1600);
+        for (i, (n, c)) in normals.iter().zip(&confidence).enumerate() {
+            let lower = i < 1600;
+            assert_eq!(*n, if lower { [0.0, 0.0, -1.0] } else { [0.0, 0.0, 1.0] }, "point {i}");
+            assert!((c - if lower { 0.2 } else { 0.8 }).abs() < 1e-6, "a turned sign keeps the views' agreement with it");
+        }
+        // the right signs, and two sides too far apart to be one wall's, turn nothing
+        assert_eq!(turn_stacked_layers(&points, &mut normals, &index, &mut confidence), 0);
+        let apart = plate(0.2);
+        let mut normals = vec![[0.0f32, 0.0, 1.0]; apart.len()];
+        assert_eq!(turn_stacked_layers(&apart, &mut normals, &PointIndex::new(&apart), &mut vec![0.5; apart.len()]), 0);
+    }
+
+    #[test]
+    fn a_single_curved_surface_has_no_stacked_layers() {
+        // a sphere, outward or inward, and its cap folded tight: no point has its own
+        // surface in front of it along its normal
+        let (points, outward) = sphere(3000);
+        let index = PointIndex::new(&points);
+        for sign in [1.0f32, -1.0] {
+            let mut normals: Vec<[f32; 3]> = outward.iter().map(|n| n.map(|c| sign * c)).collect();
+            assert_eq!(turn_stacked_layers(&points, &mut normals, &index, &mut vec![0.5; points.len()]), 0, "sign {sign}");
+        }
+        let small: Vec<[f32; 3]> = outward.iter().map(|d| d.map(|c| 0.05 * c)).collect();
+        let mut normals = outward.clone();
+        assert_eq!(turn_stacked_layers(&small, &mut normals, &PointIndex::new(&small), &mut vec![0.5; small.len()]), 0, "a sphere of 15 spacings radius");
     }
 
     #[test]
