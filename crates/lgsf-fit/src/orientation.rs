@@ -127,8 +127,10 @@ const LAYER_NEIGHBOURS: usize = 32;
 const LAYER_MIN_POINTS: usize = 6;
 
 /// Share of its layer whose points point into a same-facing layer above which a point is
-/// turned: a lone point in front of a curved neighbourhood turns nothing.
-const STACKED_SHARE: f32 = 0.5;
+/// turned: a lone point in front of a curved neighbourhood turns nothing, and where a
+/// field's thin folds face each other across a gap (lucy's, buddha's) and the flags are
+/// patchy, fewer wrong turns are made than at a half (BENCHMARKS.md, "Stacked layers").
+const STACKED_SHARE: f32 = 0.75;
 
 /// Pooled evidence at which the confidence is halfway between "no evidence" (0.5) and the
 /// share of agreeing evidence: about one view's worth for each pooled neighbour.
