@@ -250,7 +250,8 @@ paths:
         (normals whose final direction is their adaptive jet's, or more than half of it
         where jet_blend weighs the jet against the field), stacked_layer_turns (normals
         turned because they pointed into a layer just in front of them that faces their
-        way), steps_run
+        way), lone_point_turns (normals turned last because nearly all of their nearest
+        points, trusted by the views, faced the other way), steps_run
         (training steps of all rounds together), stop_reason (max_iter, converged or
         time_budget, for the field's training) and rounds (each round's steps_run, max_iter,
         stop_reason and convergence checks). field.safetensors is the fitted field (float32

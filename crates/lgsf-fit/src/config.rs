@@ -11,7 +11,7 @@ const MAX_DENOISE_ROUNDS: usize = 10;
 const MAX_TIME_BUDGET_S: f64 = 30.0 * 86_400.0;
 
 /// The fields the noisy profile replaces, with their `noisy_*` counterparts.
-const NOISY_COUNTERPARTS: [(&str, &str); 12] = [
+const NOISY_COUNTERPARTS: [(&str, &str); 13] = [
     ("max_iter", "noisy_max_iter"),
     ("knn_k", "noisy_knn_k"),
     ("kappa", "noisy_kappa"),
@@ -22,6 +22,7 @@ const NOISY_COUNTERPARTS: [(&str, &str); 12] = [
     ("orientation_threshold", "noisy_orientation_threshold"),
     ("orient_globally", "noisy_orient_globally"),
     ("orient_stacked_layers", "noisy_orient_stacked_layers"),
+    ("orient_lone_points", "noisy_orient_lone_points"),
     ("local_fit", "noisy_local_fit"),
     ("jet_directions", "noisy_jet_directions"),
 ];
@@ -238,6 +239,8 @@ pub struct FitConfig {
     pub noisy_orient_globally: bool,
     /// `orient_stacked_layers` for a noisy cloud.
     pub noisy_orient_stacked_layers: bool,
+    /// `orient_lone_points` for a noisy cloud.
+    pub noisy_orient_lone_points: bool,
     /// Refits on the denoised cloud after the first projection (at most 10).
     pub denoise_rounds: usize,
     /// Flip the normals whose sign the cloud's visibility contradicts: each point is looked
@@ -304,6 +307,18 @@ pub struct FitConfig {
     /// (BENCHMARKS.md, "Stacked layers"). Off for noisy clouds in every preset
     /// (`noisy_orient_stacked_layers`), whose noise puts points in front of each other.
     pub orient_stacked_layers: bool,
+    /// In `orient_stacked_layers`, the share (0 to 1) of two stacked points' distance along
+    /// their normals below which their distances from the field's zero set must add up: each
+    /// must lie on a crossing of its own, where two overlapping scans of one surface, which
+    /// the field passes between, add up to about their distance (BENCHMARKS.md, "Stacked
+    /// layers on their own crossings").
+    pub stacked_layer_field_share: f64,
+    /// Last (when the visibility check flips), turn a normal whose nearest points nearly all
+    /// face the other way, about its own tangent plane and with signs the views back: a point
+    /// left over in a rough place of a dense scan or on the edge of a region the checks
+    /// turned, where a thin wall's far side would lie behind it (BENCHMARKS.md, "Lone signs").
+    /// Off for noisy clouds in every preset (`noisy_orient_lone_points`).
+    pub orient_lone_points: bool,
     /// Where the scanner stood, in the input's coordinates: every normal is turned to face
     /// it (`n . (viewpoint - p) >= 0`) instead of taking the visibility check's sign. For a
     /// single capture, an open surface whose sides the field alone cannot tell.
@@ -408,6 +423,9 @@ impl FitConfig {
             orient_globally: false,
             orient_stacked_layers: false,
             noisy_orient_stacked_layers: false,
+            stacked_layer_field_share: 0.3,
+            orient_lone_points: false,
+            noisy_orient_lone_points: false,
             viewpoint: None,
             orient_to_sensors: false,
             orientation_views: 64,
@@ -466,6 +484,9 @@ impl FitConfig {
             // or filled a gap of a few, one side points into the other; the views cannot see
             // it (BENCHMARKS.md, "Stacked layers").
             orient_stacked_layers: true,
+            // Then a point whose trusted neighbours nearly all face the other way about its own
+            // tangent plane takes their sign (BENCHMARKS.md, "Lone signs").
+            orient_lone_points: true,
             noisy_orient_by_visibility: true,
             noisy_orientation_evidence: SignEvidence::Sides,
             noisy_orientation_threshold: 0.3,
@@ -515,6 +536,9 @@ impl FitConfig {
                 local_fit_max_variation: 0.05,
                 local_fit_min_disagreement_deg: 0.0,
                 jet_directions: true,
+                // its 1,500-step field lies further from the points (BENCHMARKS.md, "Stacked
+                // layers on their own crossings")
+                stacked_layer_field_share: 0.5,
                 warm_start_max_iter: 1_000,
                 ..small_batch
             },
@@ -540,8 +564,8 @@ impl FitConfig {
     /// override, rejects unknown keys and invalid values. `max_iter` given without `warm_up`
     /// scales the preset's warm-up by the same factor. A field the noisy profile replaces
     /// (`max_iter`, `knn_k`, `kappa`, `theta_deg`, `denoise_rounds`, `orient_by_visibility`,
-    /// `orientation_evidence`, `orientation_threshold`, `orient_globally`, `orient_stacked_layers`, `local_fit`,
-    /// `jet_directions`), given without its `noisy_*` counterpart, sets both: an explicit
+    /// `orientation_evidence`, `orientation_threshold`, `orient_globally`, `orient_stacked_layers`,
+    /// `orient_lone_points`, `local_fit`, `jet_directions`), given without its `noisy_*` counterpart, sets both: an explicit
     /// value is meant for every cloud.
     pub fn from_params(params: &serde_json::Value) -> Result<Self, ConfigError> {
         let obj = match params {
@@ -649,9 +673,9 @@ impl FitConfig {
         if self.denoise_rounds > MAX_DENOISE_ROUNDS || self.noisy_denoise_rounds > MAX_DENOISE_ROUNDS {
             return fail(&format!("denoise_rounds and noisy_denoise_rounds must be at most {MAX_DENOISE_ROUNDS}"));
         }
-        let thresholds_ok = [self.orientation_threshold, self.noisy_orientation_threshold].iter().all(|t| (0.0..=1.0).contains(t));
+        let thresholds_ok = [self.orientation_threshold, self.noisy_orientation_threshold, self.stacked_layer_field_share].iter().all(|t| (0.0..=1.0).contains(t));
         if !(8..=1024).contains(&self.orientation_views) || !thresholds_ok {
-            return fail("orientation_views must be in 8..=1024 and orientation_threshold and noisy_orientation_threshold in [0, 1]");
+            return fail("orientation_views must be in 8..=1024 and orientation_threshold, noisy_orientation_threshold and stacked_layer_field_share in [0, 1]");
         }
         let local_ok = (4..=64).contains(&self.local_fit_neighbours)
             && (0.0..=1.0 / 3.0).contains(&self.local_fit_max_variation)
@@ -707,6 +731,7 @@ impl FitConfig {
             local_fit: self.noisy_local_fit,
             orient_globally: self.noisy_orient_globally,
             orient_stacked_layers: self.noisy_orient_stacked_layers,
+            orient_lone_points: self.noisy_orient_lone_points,
             jet_directions: self.noisy_jet_directions,
             ..self.clone()
         }
@@ -944,10 +969,16 @@ mod tests {
             assert_eq!((noisy.orientation_evidence, noisy.orientation_threshold), (SignEvidence::Sides, 0.3));
             assert!(c.orient_globally && !noisy.orient_globally, "a noisy cloud keeps its field's sign where no view decides");
             assert!(c.orient_stacked_layers && !noisy.orient_stacked_layers, "noise puts points in front of each other");
+            assert!(c.orient_lone_points && !noisy.orient_lone_points);
+            assert_eq!(c.stacked_layer_field_share, if preset == Preset::Fast { 0.5 } else { 0.3 });
         }
-        assert!(!FitConfig::paper().orient_stacked_layers);
-        let on = FitConfig::from_params(&serde_json::json!({"orient_stacked_layers": true})).unwrap();
-        assert!(on.adapted_to_noise(1.0).orient_stacked_layers, "an explicit value reaches noisy clouds");
+        for share in [-0.1, 1.5, f64::NAN] {
+            assert!(FitConfig { stacked_layer_field_share: share, ..FitConfig::default() }.validate().is_err(), "{share}");
+        }
+        assert!(!FitConfig::paper().orient_stacked_layers && !FitConfig::paper().orient_lone_points);
+        let on = FitConfig::from_params(&serde_json::json!({"orient_stacked_layers": true, "orient_lone_points": true})).unwrap();
+        let noisy = on.adapted_to_noise(1.0);
+        assert!(noisy.orient_stacked_layers && noisy.orient_lone_points, "an explicit value reaches noisy clouds");
         let paper = FitConfig::paper();
         assert!(!paper.local_fit && !paper.adapted_to_noise(1.0).local_fit, "the paper's method is unchanged");
         let c = FitConfig::from_params(&serde_json::json!({"orientation_evidence": "neighbours", "local_fit": true})).unwrap();

@@ -120,6 +120,10 @@ pub struct FitSummary {
     /// Normals turned at the end because they pointed into a layer just in front of them that
     /// faces their way (`FitConfig::orient_stacked_layers`); not in `orientation_flipped`.
     pub stacked_layer_turns: usize,
+    /// Normals turned last because nearly all of their nearest points, about their tangent
+    /// plane and trusted by the views, faced the other way (`FitConfig::orient_lone_points`);
+    /// not in `orientation_flipped`.
+    pub lone_point_turns: usize,
     /// Training steps run, all rounds together (the field and every denoising refit).
     pub steps_run: usize,
     /// Why the field's training (the first round) ended.

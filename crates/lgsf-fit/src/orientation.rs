@@ -38,7 +38,12 @@
 //! surface the crossings alternate between leaving and entering, so the layers next to a
 //! point along its normal face the other way. A layer that points into another just in front
 //! of it facing the same way is the wrong one of the two ([`stacked_layer_turns`], for clean
-//! and low-noise clouds, whose points do not lie in front of each other by noise).
+//! and low-noise clouds, whose points do not lie in front of each other by noise), when each
+//! of the two lies on its own crossing of the field: two overlapping scans of one surface,
+//! which the field passes between, are no wall.
+//!
+//! Last, a point that stands alone against a neighbourhood facing the other way, in its own
+//! tangent plane and trusted by the views, takes its neighbours' sign ([`lone_sign_turns`]).
 
 use lgsf_geom::{splat_visibility_votes, visibility_votes, LocalPlane, PointIndex, SplatParams, VisibilityParams, VisibilityVotes};
 use rayon::prelude::*;
@@ -131,6 +136,22 @@ const LAYER_MIN_POINTS: usize = 6;
 /// field's thin folds face each other across a gap (lucy's, buddha's) and the flags are
 /// patchy, fewer wrong turns are made than at a half (BENCHMARKS.md, "Stacked layers").
 const STACKED_SHARE: f32 = 0.75;
+
+/// Nearest points (the point excluded) that a point's sign is set against by [`lone_sign_turns`].
+const LONE_NEIGHBOURS: usize = 16;
+
+/// Fewest of the `LONE_NEIGHBOURS` that must face away from a point (negative dot product)
+/// for it to be turned, and how far behind it along its normal, in spacings, their median may
+/// then lie: more than four fifths about its own tangent plane, where they are its own
+/// surface signed the other way (a thin wall's far side lies behind it, and splits the
+/// neighbours about evenly with the point's own side); or all but one within a rough scan's
+/// scatter, which no thin wall's far side outnumbers fifteen to one.
+const LONE_TIERS: [(usize, f32); 2] = [(13, 0.35), (15, 1.5)];
+
+/// Least mean confidence of the neighbours facing away from a point for it to take their
+/// sign: the views must back them (where a whole region is wrong, its neighbours are no
+/// better than the point).
+const LONE_MIN_TRUST: f32 = 0.65;
 
 /// Pooled evidence at which the confidence is halfway between "no evidence" (0.5) and the
 /// share of agreeing evidence: about one view's worth for each pooled neighbour.
@@ -351,8 +372,8 @@ fn sheets(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, spacing
             if j == i || !joins[j] || dot(normals[i], normals[j]) <= SHEET_MIN_COSINE {
                 continue;
             }
-            let offset = [points[j][0] - points[i][0], points[j][1] - points[i][1], points[j][2] - points[i][2]];
-            if dot(offset, normals[i]).abs() >= max_offset || dot(offset, normals[j]).abs() >= max_offset {
+            let d = offset(points, i, j);
+            if dot(d, normals[i]).abs() >= max_offset || dot(d, normals[j]).abs() >= max_offset {
                 continue;
             }
             let (a, b) = (root(&mut parent, i as u32), root(&mut parent, j as u32));
@@ -378,19 +399,45 @@ fn sheets(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, spacing
 
 /// The median distance of `points` to their `SPACING_NEIGHBOUR`-th neighbour, over at most
 /// `SPACING_SAMPLES` evenly strided ones.
-fn median_spacing(points: &[[f32; 3]], index: &PointIndex) -> f32 {
+pub(crate) fn median_spacing(points: &[[f32; 3]], index: &PointIndex) -> f32 {
     let sample: Vec<[f32; 3]> = points.iter().step_by((points.len() / SPACING_SAMPLES).max(1)).copied().collect();
     median(&mut index.kth_neighbor_distances(&sample, SPACING_NEIGHBOUR))
 }
 
-/// Turns the outward unit `normals` of `points` that point into another layer facing their
-/// way just in front of them ([`stacked_layer_turns`]), each point's `confidence` with its
-/// sign (the views' agreement with the new sign); returns how many were turned. Run after
-/// the directions are final, whose sharper agreement across a layer finds more of them.
-pub(crate) fn turn_stacked_layers(points: &[[f32; 3]], normals: &mut [[f32; 3]], index: &PointIndex, confidence: &mut [f32]) -> usize {
-    let turns = stacked_layer_turns(points, normals, index, median_spacing(points, index));
+/// The field's values at the points, and the share of two stacked points' distance along
+/// their normals below which their distances from its zero set (`|value|`) must add up for
+/// each to lie on a crossing of its own (`FitConfig::stacked_layer_field_share`).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct FieldCrossings<'a> {
+    /// The field's value at each point.
+    pub values: &'a [f32],
+    /// The largest share of the two points' distance.
+    pub max_share: f32,
+}
+
+/// Turns the outward unit `normals` of `points` (`spacing` apart, `field` the field's values
+/// at them) that point into another layer facing their way just in front of them
+/// ([`stacked_layer_turns`]), each point's `confidence` with its sign; returns how many were
+/// turned. Run after the directions are final, whose sharper agreement across a layer finds
+/// more of them.
+pub(crate) fn turn_stacked_layers(points: &[[f32; 3]], normals: &mut [[f32; 3]], index: &PointIndex, spacing: f32, field: FieldCrossings<'_>, confidence: &mut [f32]) -> usize {
+    let turns = stacked_layer_turns(points, normals, index, spacing, field);
+    turn_where(normals, confidence, &turns)
+}
+
+/// Turns the outward unit `normals` of `points` (`spacing` apart) whose sign stands alone
+/// against their neighbourhood ([`lone_sign_turns`]), each point's `confidence` with its sign;
+/// returns how many were turned.
+pub(crate) fn turn_lone_signs(points: &[[f32; 3]], normals: &mut [[f32; 3]], index: &PointIndex, spacing: f32, confidence: &mut [f32]) -> usize {
+    let turns = lone_sign_turns(points, normals, index, spacing, confidence);
+    turn_where(normals, confidence, &turns)
+}
+
+/// Turns the `normals` where `turns` says so, each one's `confidence` becoming the views'
+/// agreement with its new sign (`1 - c`); returns how many were turned.
+fn turn_where(normals: &mut [[f32; 3]], confidence: &mut [f32], turns: &[bool]) -> usize {
     let mut turned = 0;
-    for ((normal, c), _) in normals.iter_mut().zip(confidence.iter_mut()).zip(&turns).filter(|(_, &turn)| turn) {
+    for ((normal, c), _) in normals.iter_mut().zip(confidence.iter_mut()).zip(turns).filter(|(_, &turn)| turn) {
         *normal = normal.map(|v| -v);
         *c = 1.0 - *c;
         turned += 1;
@@ -398,41 +445,76 @@ pub(crate) fn turn_stacked_layers(points: &[[f32; 3]], normals: &mut [[f32; 3]],
     turned
 }
 
-/// Which of the outward unit `normals` of `points` (`spacing` apart) to turn because they
-/// point into another layer that faces their way. A point is flagged when one of its
-/// `STACK_NEIGHBOURS` nearest lies more than `STACK_MIN_OFFSET` spacings in front of it along
-/// its normal, within `STACK_MAX_SLANT` of the normal line, with a normal that agrees with its
-/// own (`SHEET_MIN_COSINE`); it is turned when more than `STACKED_SHARE` of its own layer is
-/// flagged (its `LAYER_NEIGHBOURS` nearest within `SHEET_MAX_OFFSET` spacings of its tangent
-/// plane and facing its way, itself included, at least `LAYER_MIN_POINTS` of them). Of two
-/// stacked layers facing the same way exactly one is wrong: the one that points into the
-/// other where they enclose a wall, as where a field merged a wall's sides. Where they
-/// enclose a gap the rule would turn the right one; but a field that fills a gap gets both
-/// of its sides wrong, and each then points into the far side of its own wall.
-fn stacked_layer_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, spacing: f32) -> Vec<bool> {
+/// Which of the outward unit `normals` of `points` (`spacing` apart, `field` the field's
+/// values at them) to turn because they point into another layer that faces their way. A
+/// point is flagged when one of its `STACK_NEIGHBOURS` nearest lies more than
+/// `STACK_MIN_OFFSET` spacings in front of it along its normal, within `STACK_MAX_SLANT` of
+/// the normal line, with a normal that agrees with its own (`SHEET_MIN_COSINE`), and the two
+/// lie on crossings of their own (their distances from the zero set add up to less than
+/// `field.max_share` of their distance along the normal); it is turned when
+/// more than `STACKED_SHARE` of its own layer is flagged (its `LAYER_NEIGHBOURS` nearest
+/// within `SHEET_MAX_OFFSET` spacings of its tangent plane and facing its way, itself
+/// included, at least `LAYER_MIN_POINTS` of them). Of two stacked layers facing the same way
+/// exactly one is wrong: the one that points into the other where they enclose a wall, as
+/// where a field merged a wall's sides. Where they enclose a gap the rule would turn the
+/// right one; but a field that fills a gap gets both of its sides wrong, and each then
+/// points into the far side of its own wall.
+fn stacked_layer_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, spacing: f32, field: FieldCrossings<'_>) -> Vec<bool> {
     let k = LAYER_NEIGHBOURS.max(STACK_NEIGHBOURS) + 1;
     let neighbours = index.nearest_batch(points, k);
     let row = |i: usize| neighbours[i * k..(i + 1) * k].iter().map(|&j| j as usize).filter(move |&j| j != i);
-    let offset = |i: usize, j: usize| [points[j][0] - points[i][0], points[j][1] - points[i][1], points[j][2] - points[i][2]];
     let flagged: Vec<bool> = (0..points.len())
         .into_par_iter()
         .map(|i| {
             row(i).take(STACK_NEIGHBOURS).any(|j| {
-                let d = offset(i, j);
+                let d = offset(points, i, j);
                 let along = dot(d, normals[i]);
                 let across = (dot(d, d) - along * along).max(0.0).sqrt();
-                along > STACK_MIN_OFFSET * spacing && across < STACK_MAX_SLANT * along && dot(normals[i], normals[j]) > SHEET_MIN_COSINE
+                along > STACK_MIN_OFFSET * spacing
+                    && across < STACK_MAX_SLANT * along
+                    && dot(normals[i], normals[j]) > SHEET_MIN_COSINE
+                    && field.values[i].abs() + field.values[j].abs() < field.max_share * along
             })
         })
         .collect();
     (0..points.len())
         .into_par_iter()
         .map(|i| {
-            let layer = row(i).take(LAYER_NEIGHBOURS).filter(|&j| dot(offset(i, j), normals[i]).abs() < SHEET_MAX_OFFSET * spacing && dot(normals[i], normals[j]) > SHEET_MIN_COSINE);
+            let layer = row(i).take(LAYER_NEIGHBOURS).filter(|&j| dot(offset(points, i, j), normals[i]).abs() < SHEET_MAX_OFFSET * spacing && dot(normals[i], normals[j]) > SHEET_MIN_COSINE);
             let (members, in_front) = layer.fold((1usize, usize::from(flagged[i])), |(m, f), j| (m + 1, f + usize::from(flagged[j])));
             members >= LAYER_MIN_POINTS && in_front as f32 > STACKED_SHARE * members as f32
         })
         .collect()
+}
+
+/// Which of the outward unit `normals` of `points` (`spacing` apart, `confidence` in their
+/// signs) stand alone against their neighbourhood: enough of a point's `LONE_NEIGHBOURS`
+/// nearest face away from it with their median close enough behind it along its normal (one
+/// of `LONE_TIERS`: about its own tangent plane, not a thin wall's far side), and the views
+/// back them (their mean confidence above
+/// `LONE_MIN_TRUST`). Such points are left over in rough places of a dense scan and on the
+/// edges of regions the checks turned.
+fn lone_sign_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, spacing: f32, confidence: &[f32]) -> Vec<bool> {
+    let k = LONE_NEIGHBOURS + 1;
+    let neighbours = index.nearest_batch(points, k);
+    (0..points.len())
+        .into_par_iter()
+        .map(|i| {
+            let opposite = neighbours[i * k..(i + 1) * k].iter().map(|&j| j as usize).filter(|&j| j != i).take(LONE_NEIGHBOURS).filter(|&j| dot(normals[i], normals[j]) < 0.0);
+            let (mut along, trust): (Vec<f32>, f32) = opposite.fold((Vec::with_capacity(LONE_NEIGHBOURS), 0.0), |(mut along, trust), j| {
+                along.push(dot(offset(points, i, j), normals[i]));
+                (along, trust + confidence[j])
+            });
+            let count = along.len();
+            let behind = -median(&mut along) / spacing;
+            trust > LONE_MIN_TRUST * count as f32 && LONE_TIERS.iter().any(|&(least, max_behind)| count >= least && behind < max_behind)
+        })
+        .collect()
+}
+
+/// The vector from `points[i]` to `points[j]`.
+fn offset(points: &[[f32; 3]], i: usize, j: usize) -> [f32; 3] {
+    [points[j][0] - points[i][0], points[j][1] - points[i][1], points[j][2] - points[i][2]]
 }
 
 /// Confidence from the pooled evidence ratio `agreement` (in [-1, 1], positive when the views
@@ -578,25 +660,47 @@ mod tests {
         [0.0, gap].iter().flat_map(|&z| (0..1600).map(move |k| [0.01 * (k % 40) as f32, 0.01 * (k / 40) as f32, z])).collect()
     }
 
+    /// `turn_stacked_layers` at the points' median spacing and `default`'s field share.
+    fn stacked_turns(points: &[[f32; 3]], normals: &mut [[f32; 3]], field: &[f32], confidence: &mut [f32]) -> usize {
+        let index = PointIndex::new(points);
+        turn_stacked_layers(points, normals, &index, median_spacing(points, &index), FieldCrossings { values: field, max_share: 0.3 }, confidence)
+    }
+
     #[test]
     fn the_side_that_points_into_a_same_facing_side_is_turned() {
         // a field that merged a plate 1.1 spacings thick: both sides face +z, so the lower one
-        // points into the upper one
+        // points into the upper one; the field passes through both (its values 0 there)
         let points = plate(0.011);
-        let index = PointIndex::new(&points);
+        let on_zero_set = vec![0.0f32; points.len()];
         let mut normals = vec![[0.0f32, 0.0, 1.0]; points.len()];
         let mut confidence = vec![0.8f32; points.len()];
-        assert_eq!(turn_stacked_layers(&points, &mut normals, &index, &mut confidence), 1600);
+        assert_eq!(stacked_turns(&points, &mut normals, &on_zero_set, &mut confidence), 1600);
         for (i, (n, c)) in normals.iter().zip(&confidence).enumerate() {
             let lower = i < 1600;
             assert_eq!(*n, if lower { [0.0, 0.0, -1.0] } else { [0.0, 0.0, 1.0] }, "point {i}");
             assert!((c - if lower { 0.2 } else { 0.8 }).abs() < 1e-6, "a turned sign keeps the views' agreement with it");
         }
         // the right signs, and two sides too far apart to be one wall's, turn nothing
-        assert_eq!(turn_stacked_layers(&points, &mut normals, &index, &mut confidence), 0);
+        assert_eq!(stacked_turns(&points, &mut normals, &on_zero_set, &mut confidence), 0);
         let apart = plate(0.2);
         let mut normals = vec![[0.0f32, 0.0, 1.0]; apart.len()];
-        assert_eq!(turn_stacked_layers(&apart, &mut normals, &PointIndex::new(&apart), &mut vec![0.5; apart.len()]), 0);
+        assert_eq!(stacked_turns(&apart, &mut normals, &vec![0.0; apart.len()], &mut vec![0.5; apart.len()]), 0);
+    }
+
+    #[test]
+    fn two_samplings_of_one_surface_that_the_field_passes_between_are_no_wall() {
+        // the same two same-facing layers, but the field's zero set runs midway between them
+        // (two overlapping scans of one surface): each lies half their distance from it
+        let points = plate(0.011);
+        let between: Vec<f32> = (0..points.len()).map(|i| if i < 1600 { -0.0055 } else { 0.0055 }).collect();
+        let mut normals = vec![[0.0f32, 0.0, 1.0]; points.len()];
+        assert_eq!(stacked_turns(&points, &mut normals, &between, &mut vec![0.8; points.len()]), 0);
+        // at a fifth of that distance each (0.4 of their separation together) still none; a
+        // field within a tenth of it of each layer (0.2 together) makes them a wall
+        for (scale, turned) in [(0.4f32, 0), (0.2, 1600)] {
+            let near: Vec<f32> = between.iter().map(|v| v * scale).collect();
+            assert_eq!(stacked_turns(&points, &mut normals, &near, &mut vec![0.8; points.len()]), turned, "scale {scale}");
+        }
     }
 
     #[test]
@@ -604,14 +708,72 @@ mod tests {
         // a sphere, outward or inward, and its cap folded tight: no point has its own
         // surface in front of it along its normal
         let (points, outward) = sphere(3000);
-        let index = PointIndex::new(&points);
+        let on_zero_set = vec![0.0f32; points.len()];
         for sign in [1.0f32, -1.0] {
             let mut normals: Vec<[f32; 3]> = outward.iter().map(|n| n.map(|c| sign * c)).collect();
-            assert_eq!(turn_stacked_layers(&points, &mut normals, &index, &mut vec![0.5; points.len()]), 0, "sign {sign}");
+            assert_eq!(stacked_turns(&points, &mut normals, &on_zero_set, &mut vec![0.5; points.len()]), 0, "sign {sign}");
         }
         let small: Vec<[f32; 3]> = outward.iter().map(|d| d.map(|c| 0.05 * c)).collect();
         let mut normals = outward.clone();
-        assert_eq!(turn_stacked_layers(&small, &mut normals, &PointIndex::new(&small), &mut vec![0.5; small.len()]), 0, "a sphere of 15 spacings radius");
+        assert_eq!(stacked_turns(&small, &mut normals, &on_zero_set, &mut vec![0.5; small.len()]), 0, "a sphere of 15 spacings radius");
+    }
+
+    /// `turn_lone_signs` at the points' median spacing.
+    fn lone_turns(points: &[[f32; 3]], normals: &mut [[f32; 3]], confidence: &mut [f32]) -> usize {
+        let index = PointIndex::new(points);
+        turn_lone_signs(points, normals, &index, median_spacing(points, &index), confidence)
+    }
+
+    #[test]
+    fn a_sign_alone_in_a_trusted_plane_takes_its_neighbours() {
+        // a 40 x 40 grid facing +z, two points of it turned
+        let mut points = plate(0.0);
+        points.truncate(1600);
+        let lone = [5 * 40 + 5, 20 * 40 + 30];
+        let mut normals = vec![[0.0f32, 0.0, 1.0]; points.len()];
+        for &i in &lone {
+            normals[i] = [0.0, 0.0, -1.0];
+        }
+        // neighbours without evidence decide nothing
+        assert_eq!(lone_turns(&points, &mut normals.clone(), &mut vec![0.5; points.len()]), 0);
+        let mut confidence = vec![0.9f32; points.len()];
+        confidence[lone[0]] = 0.6;
+        assert_eq!(lone_turns(&points, &mut normals, &mut confidence), 2);
+        assert!(normals.iter().all(|n| *n == [0.0, 0.0, 1.0]));
+        assert!((confidence[lone[0]] - 0.4).abs() < 1e-6, "a turned sign keeps the views' agreement with it");
+        // right signs turn nothing
+        assert_eq!(lone_turns(&points, &mut normals, &mut confidence), 0);
+    }
+
+    #[test]
+    fn a_thin_wall_s_far_side_behind_a_point_is_no_reason_to_turn_it() {
+        // a plate 0.4 spacings thick, its sides facing away from each other: every point has
+        // about half of its neighbours on the far side, behind it
+        let points = plate(0.004);
+        let mut normals: Vec<[f32; 3]> = (0..points.len()).map(|i| if i < 1600 { [0.0, 0.0, -1.0] } else { [0.0, 0.0, 1.0] }).collect();
+        assert_eq!(lone_turns(&points, &mut normals, &mut vec![0.9; points.len()]), 0);
+        // a side four times sparser half a spacing above a plate facing -z, facing +z: 12 or
+        // 13 of each of its points' 16 nearest face away, but behind it
+        let mut points = plate(0.0);
+        points.truncate(1600);
+        points.extend((0..100).map(|k| [0.02 * (k % 10) as f32 + 0.1, 0.02 * (k / 10) as f32 + 0.1, 0.005]));
+        let mut normals: Vec<[f32; 3]> = (0..points.len()).map(|i| if i < 1600 { [0.0, 0.0, -1.0] } else { [0.0, 0.0, 1.0] }).collect();
+        assert_eq!(lone_turns(&points, &mut normals, &mut vec![0.9; points.len()]), 0);
+    }
+
+    #[test]
+    fn a_point_scattered_off_a_surface_signed_the_other_way_takes_its_sign() {
+        // one point above a plate facing -z, facing +z itself: in the plate's own plane, or
+        // scattered half a spacing off it with all of its nearest facing away, it takes their
+        // sign; two spacings off it is a surface of its own
+        for (height, turned) in [(0.0f32, 1), (0.005, 1), (0.02, 0)] {
+            let mut points = plate(0.0);
+            points.truncate(1600);
+            points.push([0.205, 0.205, height]);
+            let mut normals = vec![[0.0f32, 0.0, -1.0]; points.len()];
+            normals[1600] = [0.0, 0.0, 1.0];
+            assert_eq!(lone_turns(&points, &mut normals, &mut vec![0.9; points.len()]), turned, "height {height}");
+        }
     }
 
     #[test]

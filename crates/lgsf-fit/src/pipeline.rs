@@ -5,7 +5,7 @@ use crate::convergence::{ConvergenceParams, ConvergenceWatch, StopReason, Traini
 use crate::inference::{aggregate_normals, project_points, sample_field, Aggregation, FieldSample, EVAL_CHUNK};
 use crate::local_directions::{blend_jets, take_jets, take_resolved_planes, BlendParams, LocalFitParams};
 use crate::network::{Mlp, Workspace};
-use crate::orientation::{check_orientation, face_viewpoints, turn_stacked_layers, OrientationCheck, OrientationParams, PointContext};
+use crate::orientation::{check_orientation, face_viewpoints, median_spacing, turn_lone_signs, turn_stacked_layers, FieldCrossings, OrientationCheck, OrientationParams, PointContext};
 use crate::train::{Schedule, Trainer, TrainingSet};
 use crate::{CancelToken, FitConfig, Init, FitError, FitOutput, FitSummary, LossTerms, OrientationSource, Progress, ProgressFn, SignEvidence, Stage, StoredField, Task, TrainingRound};
 use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, adaptive_jets, find_outliers, local_planes, noise_ratio, GridSpec, Normalization, OutlierRule, PointIndex, QuerySampling, NOISE_NEIGHBOURS, NOISE_SAMPLES};
@@ -110,7 +110,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
         st.report(Stage::Inference, 1, 1, None);
         Ok((own, inward, oriented))
     })?;
-    let Oriented { normals: inlier_normals, check: orientation, local_fit_points, jet_points, stacked_layer_turns } = oriented;
+    let Oriented { normals: inlier_normals, check: orientation, local_fit_points, jet_points, stacked_layer_turns, lone_point_turns } = oriented;
     // Outliers take the field's normal at their place, turned as the cloud was (or to face
     // their viewpoint), and no evidence for its sign.
     let (normals, confidence) = stages.run(Stage::Inference, |_| {
@@ -186,6 +186,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
             local_fit_points,
             jet_points,
             stacked_layer_turns,
+            lone_point_turns,
             mean_confidence,
             steps_run: training.iter().map(|r| r.steps_run).sum(),
             stop_reason: training[0].stop_reason,
@@ -422,6 +423,8 @@ struct Oriented {
     jet_points: usize,
     /// Normals turned at the end because they pointed into a same-facing layer.
     stacked_layer_turns: usize,
+    /// Normals turned last because their sign stood alone against their neighbours'.
+    lone_point_turns: usize,
 }
 
 /// Outward normals from the field's inward ones at `points` (normalized), whose sides of the
@@ -434,7 +437,8 @@ struct Oriented {
 /// `config.orient_by_visibility`) and rated, then the directions of adaptive jets on the
 /// checked sides, taken or weighed against the field's (`config.jet_directions`,
 /// `config.jet_blend`); last, with the visibility check flipping, the layers that point into a
-/// same-facing layer in front of them are turned (`config.orient_stacked_layers`).
+/// same-facing layer in front of them are turned (`config.orient_stacked_layers`), then the
+/// points whose sign stands alone against their trusted neighbours' (`config.orient_lone_points`).
 fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], f: &[f32], viewpoints: Option<&[[f32; 3]]>, config: &FitConfig) -> Oriented {
     let mut normals: Vec<[f32; 3]> = inward.iter().map(|n| n.map(|v| -v)).collect();
     let index = PointIndex::new(points);
@@ -468,12 +472,20 @@ fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], f: &[f32], viewpoi
     } else {
         0
     };
-    let stacked_layer_turns = if config.orient_stacked_layers && config.orient_by_visibility && viewpoints.is_none() {
-        turn_stacked_layers(points, &mut normals, &index, &mut check.confidence)
-    } else {
-        0
+    let checked_signs = config.orient_by_visibility && viewpoints.is_none();
+    let spacing = (checked_signs && (config.orient_stacked_layers || config.orient_lone_points)).then(|| median_spacing(points, &index));
+    let stacked_layer_turns = match spacing {
+        Some(spacing) if config.orient_stacked_layers => {
+            let field = FieldCrossings { values: f, max_share: config.stacked_layer_field_share as f32 };
+            turn_stacked_layers(points, &mut normals, &index, spacing, field, &mut check.confidence)
+        }
+        _ => 0,
     };
-    Oriented { normals, check, local_fit_points, jet_points, stacked_layer_turns }
+    let lone_point_turns = match spacing {
+        Some(spacing) if config.orient_lone_points => turn_lone_signs(points, &mut normals, &index, spacing, &mut check.confidence),
+        _ => 0,
+    };
+    Oriented { normals, check, local_fit_points, jet_points, stacked_layer_turns, lone_point_turns }
 }
 
 /// Marching over the cloud's normalized bounding box padded by `mesh_padding`, mapped back.
