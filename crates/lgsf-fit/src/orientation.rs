@@ -182,6 +182,9 @@ pub(crate) struct OrientationCheck {
     /// Normals that were flipped in the end (when `inverted`, all of them but those the
     /// per-point check flipped back).
     pub flipped: usize,
+    /// The median point spacing the check measured its views with (the distance to the
+    /// `SPACING_NEIGHBOUR`-th neighbour); `None` where the signs faced known viewpoints.
+    pub spacing: Option<f32>,
 }
 
 /// What the check knows of the points besides their positions and normals.
@@ -252,7 +255,7 @@ pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], i
         })
         .collect();
     let flipped = if inverted { n - point_flips } else { point_flips };
-    OrientationCheck { confidence, inverted, flipped }
+    OrientationCheck { confidence, inverted, flipped, spacing: Some(spacing) }
 }
 
 /// `flips` with every point the views leave undecided (pooled weight below
@@ -399,7 +402,7 @@ fn sheets(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, spacing
 
 /// The median distance of `points` to their `SPACING_NEIGHBOUR`-th neighbour, over at most
 /// `SPACING_SAMPLES` evenly strided ones.
-pub(crate) fn median_spacing(points: &[[f32; 3]], index: &PointIndex) -> f32 {
+fn median_spacing(points: &[[f32; 3]], index: &PointIndex) -> f32 {
     let sample: Vec<[f32; 3]> = points.iter().step_by((points.len() / SPACING_SAMPLES).max(1)).copied().collect();
     median(&mut index.kth_neighbor_distances(&sample, SPACING_NEIGHBOUR))
 }
@@ -491,9 +494,8 @@ fn stacked_layer_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointI
 /// signs) stand alone against their neighbourhood: enough of a point's `LONE_NEIGHBOURS`
 /// nearest face away from it with their median close enough behind it along its normal (one
 /// of `LONE_TIERS`: about its own tangent plane, not a thin wall's far side), and the views
-/// back them (their mean confidence above
-/// `LONE_MIN_TRUST`). Such points are left over in rough places of a dense scan and on the
-/// edges of regions the checks turned.
+/// back them (their mean confidence above `LONE_MIN_TRUST`). Such points are left over in
+/// rough places of a dense scan and on the edges of regions the checks turned.
 fn lone_sign_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, spacing: f32, confidence: &[f32]) -> Vec<bool> {
     let k = LONE_NEIGHBOURS + 1;
     let neighbours = index.nearest_batch(points, k);
@@ -554,7 +556,7 @@ pub(crate) fn face_viewpoints(points: &[[f32; 3]], normals: &mut [[f32; 3]], vie
             0.5 + 0.5 * cos.abs().min(1.0)
         })
         .collect();
-    OrientationCheck { confidence, inverted: false, flipped }
+    OrientationCheck { confidence, inverted: false, flipped, spacing: None }
 }
 
 /// The dot product of two vectors.

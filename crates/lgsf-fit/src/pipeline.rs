@@ -5,7 +5,7 @@ use crate::convergence::{ConvergenceParams, ConvergenceWatch, StopReason, Traini
 use crate::inference::{aggregate_normals, project_points, sample_field, Aggregation, FieldSample, EVAL_CHUNK};
 use crate::local_directions::{blend_jets, take_jets, take_resolved_planes, BlendParams, LocalFitParams};
 use crate::network::{Mlp, Workspace};
-use crate::orientation::{check_orientation, face_viewpoints, median_spacing, turn_lone_signs, turn_stacked_layers, FieldCrossings, OrientationCheck, OrientationParams, PointContext};
+use crate::orientation::{check_orientation, face_viewpoints, turn_lone_signs, turn_stacked_layers, FieldCrossings, OrientationCheck, OrientationParams, PointContext};
 use crate::train::{Schedule, Trainer, TrainingSet};
 use crate::{CancelToken, FitConfig, Init, FitError, FitOutput, FitSummary, LossTerms, OrientationSource, Progress, ProgressFn, SignEvidence, Stage, StoredField, Task, TrainingRound};
 use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, adaptive_jets, find_outliers, local_planes, noise_ratio, GridSpec, Normalization, OutlierRule, PointIndex, QuerySampling, NOISE_NEIGHBOURS, NOISE_SAMPLES};
@@ -472,8 +472,8 @@ fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], f: &[f32], viewpoi
     } else {
         0
     };
-    let checked_signs = config.orient_by_visibility && viewpoints.is_none();
-    let spacing = (checked_signs && (config.orient_stacked_layers || config.orient_lone_points)).then(|| median_spacing(points, &index));
+    // the final sign rules run where the visibility check flips, at the spacing it measured
+    let spacing = check.spacing.filter(|_| config.orient_by_visibility);
     let stacked_layer_turns = match spacing {
         Some(spacing) if config.orient_stacked_layers => {
             let field = FieldCrossings { values: f, max_share: config.stacked_layer_field_share as f32 };
