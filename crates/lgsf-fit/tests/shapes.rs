@@ -396,6 +396,13 @@ fn noisy_clouds_get_the_noisy_profile() {
     // without adaptation the same cloud keeps the configured schedule
     let fixed = fit(&noisy, &FitConfig { noise_adaptive: false, ..c.clone() }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
     assert!(!fixed.summary.noisy_profile && fixed.summary.config.max_iter == 40);
+    // above 20K points its neighbourhood keeps the extent it has at 20K: 60K points with noise
+    // of 0.75% of the radius measure 0.54 with six neighbours (numpy), as noisy as the cloud
+    // above, but 0.45 with the 18 that `noise_neighbours` gives
+    let (dense, _) = sphere(60_000, 2.0, 0.015, 6);
+    let dense = fit(&dense, &FitConfig { tasks: vec![Task::Normals], ..c.clone() }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    let ratio = dense.summary.noise_ratio;
+    assert!(!dense.summary.noisy_profile && (0.4..0.5).contains(&ratio), "dense sphere: {ratio}");
     // the ratio is measured on the points the field is fitted to: a tenth of them are three
     // times as far apart, so the same noise is a smaller share of the spacing
     let sparse = fit(&noisy, &FitConfig { max_fit_points: 300, ..c }, &|_: &Progress| {}, &CancelToken::new()).unwrap();

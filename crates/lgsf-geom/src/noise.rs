@@ -3,26 +3,47 @@
 //! On a clean surface the few nearest neighbours of a point lie close to a plane, so the
 //! smallest eigenvalue of their covariance is tiny next to the middle one; noise thickens
 //! the neighbourhood until it is a blob. The ratio sqrt(lambda_min / lambda_mid) measures
-//! noise against the local point spacing, needs no scale and no normals.
+//! noise against the size of the neighbourhood, needs no scale and no normals.
 
 use crate::knn::PointIndex;
 use crate::local_fit::{covariance, symmetric_eigenvalues};
 
-/// Neighbours (besides the point itself) in each local covariance of [`noise_ratio`]: few
-/// enough that curvature adds little on clean detailed shapes, and that the other side of a
-/// clean wall a spacing or two away is not among them (with 12, a clean folded sheet measured
-/// as noisy as medium noise; BENCHMARKS.md, "Six neighbours for the noise ratio").
+/// Neighbours (besides the point itself) in each local covariance of [`noise_ratio`] for a
+/// cloud of up to [`NOISE_REFERENCE_POINTS`] points: few enough that curvature adds little on
+/// clean detailed shapes, and that the other side of a clean wall a spacing or two away is not
+/// among them (with 12, a clean folded sheet measured as noisy as medium noise; BENCHMARKS.md,
+/// "Six neighbours for the noise ratio").
 pub const NOISE_NEIGHBOURS: usize = 6;
+
+/// Cloud size up to which [`noise_neighbours`] is [`NOISE_NEIGHBOURS`]; denser clouds get
+/// proportionally more, so that the neighbourhood keeps the extent it has at this density.
+pub const NOISE_REFERENCE_POINTS: usize = 20_000;
+
+/// The most neighbours [`noise_neighbours`] gives (reached at 320,000 points).
+pub const MAX_NOISE_NEIGHBOURS: usize = 96;
 
 /// Points sampled by [`noise_ratio`] (evenly strided, so the result is deterministic).
 pub const NOISE_SAMPLES: usize = 2_000;
+
+/// Neighbours for the [`noise_ratio`] of a cloud of `points` points: [`NOISE_NEIGHBOURS`] up to
+/// [`NOISE_REFERENCE_POINTS`] points, then in proportion to the points (at most
+/// [`MAX_NOISE_NEIGHBOURS`]), so that the neighbourhood covers the same share of the surface as
+/// at the reference density. The ratio then compares the noise with the spacing of a
+/// 20K-point cloud, not with the cloud's own: at 100K points 0.12%-of-diagonal noise is several
+/// spacings deep and measured 0.48-0.52 with 6 neighbours, near 0.6% and 1.2% noise
+/// (0.57-0.59), but 0.26-0.32 with 30, against 0.77-0.83 (BENCHMARKS.md, "The noise ratio of
+/// dense clouds").
+pub fn noise_neighbours(points: usize) -> usize {
+    let scaled = (NOISE_NEIGHBOURS * points + NOISE_REFERENCE_POINTS / 2) / NOISE_REFERENCE_POINTS;
+    scaled.clamp(NOISE_NEIGHBOURS, MAX_NOISE_NEIGHBOURS)
+}
 
 /// The cloud's noise-to-spacing ratio: the median, over up to `samples` evenly strided points,
 /// of sqrt(lambda_min / lambda_mid) of the covariance of the point and its `k` nearest
 /// neighbours (found with `index`, built on `points`). 0 on a plane; on the 20K-point
 /// benchmark, with [`NOISE_NEIGHBOURS`], at most 0.17 for clean shapes, 0.21 to 0.39 at 0.12%
-/// noise and 0.55 to 0.60 at 0.6% and 1.2% (BENCHMARKS.md). Returns 0 for fewer than `k + 1`
-/// points.
+/// noise and 0.55 to 0.60 at 0.6% and 1.2% (BENCHMARKS.md). A fit measures its cloud with
+/// [`noise_neighbours`] of its size. Returns 0 for fewer than `k + 1` points.
 pub fn noise_ratio(points: &[[f32; 3]], index: &PointIndex, k: usize, samples: usize) -> f64 {
     debug_assert_eq!(index.len(), points.len(), "the index must be built on `points`");
     if points.len() <= k || samples == 0 {
@@ -101,5 +122,31 @@ mod tests {
         // a plane has no thickness at all
         let plane: Vec<[f32; 3]> = (0..900).map(|i| [(i % 30) as f32, (i / 30) as f32 * 1.1, 0.0]).collect();
         assert!(ratio_of(&plane, NOISE_NEIGHBOURS, NOISE_SAMPLES) < 1e-6);
+    }
+
+    #[test]
+    fn neighbours_grow_with_the_points_beyond_the_reference() {
+        assert_eq!(noise_neighbours(0), NOISE_NEIGHBOURS);
+        assert_eq!(noise_neighbours(NOISE_REFERENCE_POINTS), NOISE_NEIGHBOURS);
+        // rounded: 6 x 21,666 / 20,000 = 6.4998, 6 x 21,667 / 20,000 = 6.5001
+        assert_eq!((noise_neighbours(21_666), noise_neighbours(21_667)), (6, 7));
+        assert_eq!((noise_neighbours(95_435), noise_neighbours(100_000)), (29, 30));
+        assert_eq!(noise_neighbours(320_000), MAX_NOISE_NEIGHBOURS);
+        assert_eq!(noise_neighbours(usize::MAX / 8), MAX_NOISE_NEIGHBOURS, "no overflow");
+    }
+
+    #[test]
+    fn dense_low_noise_is_not_taken_for_noise() {
+        // 100K points on the sphere of the test above: 0.12% noise is about a spacing deep, so
+        // six neighbours see a blob; neighbours covering a 20K-point neighbourhood see a sheet
+        let diagonal = 2.0 * 3f64.sqrt();
+        let cloud = |fraction: f64| noisy_sphere(100_000, fraction * diagonal, 4);
+        let (low, med) = (cloud(0.0012), cloud(0.006));
+        let k = noise_neighbours(low.len());
+        let (low_six, low_scaled) = (ratio_of(&low, NOISE_NEIGHBOURS, NOISE_SAMPLES), ratio_of(&low, k, NOISE_SAMPLES));
+        let med_scaled = ratio_of(&med, k, NOISE_SAMPLES);
+        // numpy, same construction: 0.46 with six, 0.25 with 30; medium noise 0.75 with 30
+        assert!(low_six > 1.5 * low_scaled, "six neighbours: low noise {low_six}, {k}: {low_scaled}");
+        assert!(low_scaled < 0.35 && med_scaled > 0.6, "{k} neighbours: low {low_scaled}, medium {med_scaled}");
     }
 }
