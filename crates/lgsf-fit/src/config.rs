@@ -213,8 +213,9 @@ pub struct FitConfig {
     /// A deep field that keeps training follows the noise; fewer steps, a wider L_v filter
     /// and a wider Eq. 12 aggregation are more accurate there (BENCHMARKS.md, "Noisy clouds").
     pub noise_adaptive: bool,
-    /// Noise ratio from which a cloud counts as noisy (0.6%-of-diagonal noise measures 0.60-0.71
-    /// on the 20K-point benchmark, 0.12% at most 0.39, clean shapes at most 0.27).
+    /// Noise ratio from which a cloud counts as noisy (with 6 neighbours, 0.6%-of-diagonal noise
+    /// measures 0.55-0.59 on the 20K-point benchmark, 0.12% at most 0.39, clean shapes at most
+    /// 0.17; at 100K points, with 30, 0.71-0.82, 0.12% at most 0.41, clean at most 0.20).
     pub noisy_threshold: f64,
     /// Training steps for a noisy cloud; `warm_up` is scaled by `noisy_max_iter / max_iter`.
     pub noisy_max_iter: usize,
