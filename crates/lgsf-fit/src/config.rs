@@ -209,7 +209,7 @@ pub struct FitConfig {
     /// theta in degrees for the angular weight of Eq. 12 (paper: 15, i.e. pi/12).
     pub theta_deg: f64,
     /// Fit noisy clouds with the `noisy_*` values below: when the input's noise ratio
-    /// (`lgsf_geom::noise_ratio`, recorded in the summary) is at least `noisy_threshold`.
+    /// (`lgsf_geom::cloud_noise_ratio`, recorded in the summary) is at least `noisy_threshold`.
     /// A deep field that keeps training follows the noise; fewer steps, a wider L_v filter
     /// and a wider Eq. 12 aggregation are more accurate there (BENCHMARKS.md, "Noisy clouds").
     pub noise_adaptive: bool,

@@ -94,9 +94,8 @@ pub struct FitSummary {
     pub fit_points: usize,
     /// Size of the query set Q.
     pub query_points: usize,
-    /// The input's noise ratio (`lgsf_geom::noise_ratio`, with `lgsf_geom::noise_neighbours` of
-    /// their count, of the normalized points the field is fitted to: all of them, or the
-    /// `max_fit_points` subsample).
+    /// The input's noise ratio (`lgsf_geom::cloud_noise_ratio` of the normalized points the field
+    /// is fitted to: all of them, or the `max_fit_points` subsample).
     pub noise_ratio: f64,
     /// Whether the noisy profile was applied (`FitConfig::noise_adaptive`).
     pub noisy_profile: bool,

@@ -13,7 +13,7 @@ use crate::network::Mlp;
 use crate::pipeline::{query_sampling, subsample};
 use crate::train::{Schedule, Trainer, TrainingSet};
 use crate::{field_to_bytes, CancelToken, FieldError, FitConfig, FitError, StoredField, LEARNED_INIT_KIND};
-use lgsf_geom::{build_query_set, noise_neighbours, noise_ratio, Normalization, PointIndex, QuerySampling, QuerySet, NOISE_SAMPLES};
+use lgsf_geom::{build_query_set, cloud_noise_ratio, Normalization, PointIndex, QuerySampling, QuerySet};
 use lgsf_io::PointCloud;
 use rand::seq::index::sample;
 use rand::SeedableRng;
@@ -104,7 +104,7 @@ impl MetaTask {
         let unit = Normalization::from_points(&cloud.positions).apply_all(&cloud.positions);
         let points = subsample(&unit, config.max_fit_points, &mut rng);
         let index = PointIndex::new(&points);
-        let ratio = noise_ratio(&points, &index, noise_neighbours(points.len()), NOISE_SAMPLES);
+        let ratio = cloud_noise_ratio(&points, &index);
         let (noisy, config) = (config.is_noisy(ratio), config.adapted_to_noise(ratio));
         let sampling = QuerySampling { pool: params.query_pool, ..query_sampling(&config) };
         let queries = build_query_set(&points, &index, &sampling, &mut rng);

@@ -8,7 +8,7 @@ use crate::network::{Mlp, Workspace};
 use crate::orientation::{check_orientation, face_viewpoints, turn_lone_signs, turn_stacked_layers, FieldCrossings, OrientationCheck, OrientationParams, PointContext};
 use crate::train::{Schedule, Trainer, TrainingSet};
 use crate::{CancelToken, FitConfig, Init, FitError, FitOutput, FitSummary, LossTerms, OrientationSource, Progress, ProgressFn, SignEvidence, Stage, StoredField, Task, TrainingRound};
-use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, adaptive_jets, find_outliers, local_planes, noise_neighbours, noise_ratio, GridSpec, Normalization, OutlierRule, PointIndex, QuerySampling, NOISE_SAMPLES};
+use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, adaptive_jets, find_outliers, local_planes, cloud_noise_ratio, GridSpec, Normalization, OutlierRule, PointIndex, QuerySampling};
 use lgsf_io::{PointCloud, TriangleMesh};
 use rand::seq::index::sample;
 use rand::SeedableRng;
@@ -93,7 +93,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
     let inlier_views = viewpoints.as_ref().map(|v| split(v, false));
     let input = FitInput::new(&unit, config, &mut stages, &mut rng)?;
     // measured on the points the field is fitted to, so at the spacing the fit sees
-    let noise_ratio = noise_ratio(&input.points, &input.index, noise_neighbours(input.points.len()), NOISE_SAMPLES);
+    let noise_ratio = cloud_noise_ratio(&input.points, &input.index);
     let config = &config.adapted_to_noise(noise_ratio);
     let config = &if warm { config.warm_started() } else { config.clone() };
     let training_rounds = 1 + if config.wants(Task::Denoise) { config.denoise_rounds } else { 0 };

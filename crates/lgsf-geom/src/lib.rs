@@ -30,7 +30,7 @@ pub use mesh::{point_to_mesh_distances, sample_surface, signed_volume, topology,
 pub use metrics::{
     denoise_errors, normal_errors, surface_errors, DenoiseErrors, NormalErrors, SurfaceErrors,
 };
-pub use noise::{noise_neighbours, noise_ratio, NOISE_SAMPLES};
+pub use noise::{cloud_noise_ratio, noise_neighbours, noise_ratio};
 pub use normalize::{bounding_box, Normalization};
 pub use outliers::{find_outliers, OutlierRule};
 pub use sampling::{build_query_set, QuerySampling, QuerySet};

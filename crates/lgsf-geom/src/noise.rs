@@ -29,13 +29,19 @@ pub const NOISE_SAMPLES: usize = 2_000;
 /// [`NOISE_REFERENCE_POINTS`] points, then in proportion to the points (at most
 /// [`MAX_NOISE_NEIGHBOURS`]), so that the neighbourhood covers the same share of the surface as
 /// at the reference density. The ratio then compares the noise with the spacing of a
-/// 20K-point cloud, not with the cloud's own: at 100K points 0.12%-of-diagonal noise is several
-/// spacings deep and measured 0.48-0.52 with 6 neighbours, near 0.6% and 1.2% noise
-/// (0.57-0.59), but 0.26-0.32 with 30, against 0.77-0.83 (BENCHMARKS.md, "The noise ratio of
-/// dense clouds").
+/// 20K-point cloud, not with the cloud's own: at 100K points 0.12%-of-diagonal noise is about a
+/// spacing deep and measured 0.41-0.54 with 6 neighbours on the twenty public shapes, near 0.6%
+/// and 1.2% noise (0.57-0.59), but 0.21-0.41 with 30, against 0.71-0.83 (BENCHMARKS.md, "The
+/// noise ratio of dense clouds").
 pub fn noise_neighbours(points: usize) -> usize {
     let scaled = (NOISE_NEIGHBOURS * points + NOISE_REFERENCE_POINTS / 2) / NOISE_REFERENCE_POINTS;
     scaled.clamp(NOISE_NEIGHBOURS, MAX_NOISE_NEIGHBOURS)
+}
+
+/// The noise ratio a fit measures its cloud by: [`noise_ratio`] of `points` (indexed by `index`)
+/// with [`noise_neighbours`] of their count and [`NOISE_SAMPLES`] samples.
+pub fn cloud_noise_ratio(points: &[[f32; 3]], index: &PointIndex) -> f64 {
+    noise_ratio(points, index, noise_neighbours(points.len()), NOISE_SAMPLES)
 }
 
 /// The cloud's noise-to-spacing ratio: the median, over up to `samples` evenly strided points,
@@ -43,7 +49,7 @@ pub fn noise_neighbours(points: usize) -> usize {
 /// neighbours (found with `index`, built on `points`). 0 on a plane; on the 20K-point
 /// benchmark, with [`NOISE_NEIGHBOURS`], at most 0.17 for clean shapes, 0.21 to 0.39 at 0.12%
 /// noise and 0.55 to 0.60 at 0.6% and 1.2% (BENCHMARKS.md). A fit measures its cloud with
-/// [`noise_neighbours`] of its size. Returns 0 for fewer than `k + 1` points.
+/// [`cloud_noise_ratio`]. Returns 0 for fewer than `k + 1` points.
 pub fn noise_ratio(points: &[[f32; 3]], index: &PointIndex, k: usize, samples: usize) -> f64 {
     debug_assert_eq!(index.len(), points.len(), "the index must be built on `points`");
     if points.len() <= k || samples == 0 {
