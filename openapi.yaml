@@ -248,7 +248,9 @@ paths:
         (normals the visibility check flipped), mean_confidence, local_fit_points (normals
         whose direction came from a local plane fit rather than the field), jet_points
         (normals whose final direction is their adaptive jet's, or more than half of it
-        where jet_blend weighs the jet against the field), stacked_layer_turns (normals
+        where jet_blend weighs the jet against the field), blend_plane_points (normals
+        that took more than half of the blend's third candidate, their local plane),
+        stacked_layer_turns (normals
         turned because they pointed into a layer just in front of them that faces their
         way), lone_point_turns (normals turned last because nearly all of their nearest
         points, trusted by the views, faced the other way), steps_run

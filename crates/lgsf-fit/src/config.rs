@@ -288,6 +288,10 @@ pub struct FitConfig {
     /// noise explains, the field smooths detail the jets resolve, as on a dense scan (0: the
     /// factor everywhere).
     pub jet_bias_field_excess: f64,
+    /// In `jet_blend`, the points (the point included, 4 to 128) of a third candidate, each
+    /// point's local plane, weighed with the field's and the jet's directions by error
+    /// variances measured from how the three disagree (0: no plane candidate).
+    pub jet_blend_plane_neighbours: usize,
     /// Points in each local plane fit, the point included (4 to 64).
     pub local_fit_neighbours: usize,
     /// Largest surface variation `lambda_min / sum lambda` (0 to 1/3) of a resolved patch.
@@ -418,6 +422,7 @@ impl FitConfig {
             jet_blend: false,
             jet_bias_factor: 4.0,
             jet_bias_field_excess: 0.0,
+            jet_blend_plane_neighbours: 0,
             local_fit_neighbours: 10,
             local_fit_max_variation: 0.005,
             local_fit_min_disagreement_deg: 15.0,
@@ -516,7 +521,9 @@ impl FitConfig {
             // where a dense cloud resolves what the field smooths, the field where the noise
             // is large against the spacing (BENCHMARKS.md, "Field or jet, point by point"),
             // and where the points lie further from the field than their noise explains, as on
-            // a dense scan's detail (BENCHMARKS.md, "Field or jet on a dense scan").
+            // a dense scan's detail (BENCHMARKS.md, "Field or jet on a dense scan"); each
+            // point's 30-point plane is weighed with the two (BENCHMARKS.md, "A third
+            // candidate: the local plane").
             Preset::Default => Self {
                 max_iter: 35_000,
                 warm_up: 3_500,
@@ -524,6 +531,7 @@ impl FitConfig {
                 jet_directions: true,
                 jet_blend: true,
                 jet_bias_field_excess: 0.001,
+                jet_blend_plane_neighbours: 30,
                 ..small_batch.clone()
             },
             // 1,500 steps for every cloud from the learned initialization; on clean and
@@ -683,9 +691,10 @@ impl FitConfig {
             && (0.0..=90.0).contains(&self.local_fit_min_disagreement_deg)
             && (1.0..=100.0).contains(&self.jet_noise_factor)
             && (1.0..=100.0).contains(&self.jet_bias_factor)
-            && (0.0..=100.0).contains(&self.jet_bias_field_excess);
+            && (0.0..=100.0).contains(&self.jet_bias_field_excess)
+            && (self.jet_blend_plane_neighbours == 0 || (4..=128).contains(&self.jet_blend_plane_neighbours));
         if !local_ok {
-            return fail("local_fit_neighbours must be in 4..=64, local_fit_max_variation in [0, 1/3], local_fit_min_disagreement_deg in [0, 90], jet_noise_factor and jet_bias_factor in [1, 100], and jet_bias_field_excess in [0, 100]");
+            return fail("local_fit_neighbours must be in 4..=64, local_fit_max_variation in [0, 1/3], local_fit_min_disagreement_deg in [0, 90], jet_noise_factor and jet_bias_factor in [1, 100], jet_bias_field_excess in [0, 100], and jet_blend_plane_neighbours 0 or in 4..=128");
         }
         let outliers_ok = (4..=64).contains(&self.outlier_neighbours)
             && (2.0..=100.0).contains(&self.outlier_global_ratio)
@@ -865,7 +874,13 @@ mod tests {
     #[test]
     fn default_takes_jets_where_they_resolve_the_surface() {
         let c = FitConfig::preset(Preset::Default);
-        assert_eq!((c.jet_directions, c.jet_blend, c.jet_bias_factor, c.jet_bias_field_excess), (true, true, 4.0, 0.001));
+        assert_eq!((c.jet_directions, c.jet_blend, c.jet_bias_factor, c.jet_bias_field_excess, c.jet_blend_plane_neighbours), (true, true, 4.0, 0.001, 30));
+        for neighbours in [0, 4, 128] {
+            assert!(FitConfig { jet_blend_plane_neighbours: neighbours, ..c.clone() }.validate().is_ok(), "{neighbours}");
+        }
+        for neighbours in [3, 129] {
+            assert!(FitConfig::from_params(&serde_json::json!({"jet_blend_plane_neighbours": neighbours})).is_err(), "{neighbours}");
+        }
         assert!(!c.adapted_to_noise(1.0).jet_directions, "noisy clouds keep the field's directions");
         for factor in [0.5, 101.0] {
             assert!(FitConfig::from_params(&serde_json::json!({"jet_bias_factor": factor})).is_err());

@@ -88,26 +88,45 @@ impl BlendParams {
 /// points lie further from the field's zero set than their noise explains (`offsets`: the
 /// field's value at each point, its distance from the zero set; `params`): there the field
 /// does not follow the surface the points resolve, as on a dense scan's fine detail, and
-/// the jets are as good as their noise says. Returns how many normals took more than half
-/// of their jet's direction.
-pub(crate) fn blend_jets(points: &[[f32; 3]], normals: &mut [[f32; 3]], jets: &[Option<LocalJet>], index: &PointIndex, params: BlendParams, offsets: &[f32]) -> usize {
+/// the jets are as good as their noise says. With `planes` (one per point) each point's
+/// plane is a third candidate: its error is what the field's leaves of their squared
+/// disagreement, and it shares with the jet, fitted to many of the same points, what their
+/// own disagreement does not explain ([`candidate_weights`]); points then take the
+/// minimum-variance average of the three. Returns how many normals took more than half of
+/// their jet's direction, and of their plane's.
+pub(crate) fn blend_jets(points: &[[f32; 3]], normals: &mut [[f32; 3]], jets: &[Option<LocalJet>], planes: Option<&[LocalPlane]>, index: &PointIndex, params: BlendParams, offsets: &[f32]) -> BlendCounts {
     assert_eq!(normals.len(), jets.len(), "one jet per normal");
     assert_eq!(offsets.len(), jets.len(), "one offset per normal");
     let spacing = if params.field_excess > 0.0 { index.kth_neighbor_distances(points, BLEND_SPACING_NEIGHBOUR) } else { vec![0.0; points.len()] };
-    let signed: Vec<Option<[f32; 3]>> = normals.iter().zip(jets).map(|(n, jet)| jet.map(|jet| if dot(*n, jet.normal) < 0.0 { jet.normal.map(|c| -c) } else { jet.normal })).collect();
-    let squared_angle: Vec<f64> = normals.iter().zip(&signed).map(|(n, jet)| jet.map_or(0.0, |jet| f64::from(dot(*n, jet).clamp(-1.0, 1.0)).acos().powi(2))).collect();
+    let on_side = |n: [f32; 3], d: [f32; 3]| if dot(n, d) < 0.0 { d.map(|c| -c) } else { d };
+    let squared_angle = |a: [f32; 3], b: [f32; 3]| f64::from(dot(a, b).clamp(-1.0, 1.0)).acos().powi(2);
+    let signed: Vec<Option<[f32; 3]>> = normals.iter().zip(jets).map(|(n, jet)| jet.map(|jet| on_side(*n, jet.normal))).collect();
+    let signed_planes: Option<Vec<[f32; 3]>> = planes.map(|planes| normals.iter().zip(planes).map(|(n, plane)| on_side(*n, plane.normal)).collect());
+    // squared angles field-jet, field-plane and jet-plane, pooled below
+    let angles: Vec<[f64; 3]> = (0..normals.len())
+        .map(|i| {
+            let Some(jet) = signed[i] else { return [0.0; 3] };
+            let n = normals[i];
+            match &signed_planes {
+                Some(p) => [squared_angle(n, jet), squared_angle(n, p[i]), squared_angle(jet, p[i])],
+                None => [squared_angle(n, jet), 0.0, 0.0],
+            }
+        })
+        .collect();
     let sides: &[[f32; 3]] = normals;
-    let weights: Vec<f64> = (0..normals.len())
+    let weights: Vec<[f64; 2]> = (0..normals.len())
         .into_par_iter()
         .map(|i| {
             if jets[i].is_none() {
-                return 0.0;
+                return [0.0; 2];
             }
-            let (mut disagreement, mut variance, mut count) = (0.0, 0.0, 0usize);
+            let (mut disagreement, mut variance, mut count) = ([0.0; 3], 0.0, 0usize);
             let (mut offset, mut noise, mut spaced) = (0.0, 0.0, 0.0);
             for j in facing_nearest(points, Some(sides), index, i, BLEND_NEIGHBOURS) {
                 let Some(other) = jets[j as usize] else { continue };
-                disagreement += squared_angle[j as usize];
+                for (d, a) in disagreement.iter_mut().zip(angles[j as usize]) {
+                    *d += a;
+                }
                 variance += f64::from(other.variance);
                 offset += f64::from(offsets[j as usize]).powi(2);
                 noise += f64::from(other.noise_level);
@@ -115,30 +134,78 @@ pub(crate) fn blend_jets(points: &[[f32; 3]], normals: &mut [[f32; 3]], jets: &[
                 count += 1;
             }
             if count == 0 {
-                return 0.0;
+                return [0.0; 2];
             }
             let count = count as f64;
             let excess = if spaced > 0.0 { (offset - FOLLOWED_NOISE_SHARE * noise) / spaced } else { 0.0 };
             let jet_error = params.bias_factor_at(excess) * variance / count;
-            let field_error = (disagreement / count - jet_error).max(0.0);
-            if field_error + jet_error > 0.0 { field_error / (field_error + jet_error) } else { 0.0 }
+            let disagreement = disagreement.map(|d| d / count);
+            if signed_planes.is_some() {
+                candidate_weights(disagreement, jet_error)
+            } else {
+                let field_error = (disagreement[0] - jet_error).max(0.0);
+                [if field_error + jet_error > 0.0 { field_error / (field_error + jet_error) } else { 0.0 }, 0.0]
+            }
         })
         .collect();
-    let mut jet_points = 0;
-    for ((normal, jet), w) in normals.iter_mut().zip(&signed).zip(&weights) {
-        let Some(jet) = jet else { continue };
-        if *w <= 0.0 {
+    let mut counts = BlendCounts::default();
+    for (i, (normal, w)) in normals.iter_mut().zip(&weights).enumerate() {
+        let Some(jet) = signed[i] else { continue };
+        let [wj, wp] = w.map(|w| w as f32);
+        if wj <= 0.0 && wp <= 0.0 {
             continue;
         }
-        let w = *w as f32;
-        let mixed: [f32; 3] = std::array::from_fn(|c| w * jet[c] + (1.0 - w) * normal[c]);
+        let plane = signed_planes.as_ref().map_or([0.0; 3], |p| p[i]);
+        let mixed: [f32; 3] = std::array::from_fn(|c| wj * jet[c] + wp * plane[c] + (1.0 - wj - wp) * normal[c]);
         let len = dot(mixed, mixed).sqrt();
         if len > 0.0 {
             *normal = mixed.map(|c| c / len);
         }
-        jet_points += usize::from(w > 0.5);
+        counts.jet_points += usize::from(wj > 0.5);
+        counts.plane_points += usize::from(wp > 0.5);
     }
-    jet_points
+    counts
+}
+
+/// How many normals [`blend_jets`] gave more than half of their jet's direction, and more
+/// than half of their plane's.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub(crate) struct BlendCounts {
+    /// Normals that took more than half of their jet's direction.
+    pub jet_points: usize,
+    /// Normals that took more than half of their plane's direction.
+    pub plane_points: usize,
+}
+
+/// The weights of the jet and the plane (the field's is what is left of 1) in the
+/// minimum-variance average of the three directions, from their mean squared disagreements
+/// `[field-jet, field-plane, jet-plane]` and the jet's error variance: the field's error is
+/// what the jet's leaves of the field-jet disagreement, the plane's what the field's leaves
+/// of the field-plane one (and at least what the jet's leaves of the jet-plane one: where
+/// the field's error swamps both, the difference alone would call a plane exact), and the
+/// jet and the plane, fitted to many of the same points, share the part of their errors
+/// that their own disagreement does not show (at most the smaller error, so that no weight
+/// is negative). The field's error is taken to be independent of both. A field without
+/// error keeps all of the weight; a jet and a plane that share all of the smaller error
+/// count as that one estimate.
+fn candidate_weights(disagreement: [f64; 3], jet_error: f64) -> [f64; 2] {
+    let [field_jet, field_plane, jet_plane] = disagreement;
+    let field = (field_jet - jet_error).max(0.0);
+    if field <= 0.0 {
+        return [0.0; 2];
+    }
+    let plane = (field_plane - field).max(jet_plane - jet_error).max(0.0);
+    let shared = (0.5 * (jet_error + plane - jet_plane)).clamp(0.0, jet_error.min(plane));
+    // the rows of the inverse of the jet's and the plane's covariance [[J, c], [c, P]], summed
+    let det = jet_error * plane - shared * shared;
+    if det <= 0.0 {
+        let (error, on_plane) = if plane < jet_error { (plane, true) } else { (jet_error, false) };
+        let local = field / (field + error);
+        return if on_plane { [0.0, local] } else { [local, 0.0] };
+    }
+    let (jet, plane, field) = ((plane - shared) / det, (jet_error - shared) / det, 1.0 / field);
+    let total = field + jet + plane;
+    [jet / total, plane / total]
 }
 
 /// Replaces each normal by its unit `direction`, where there is one that differs from it by
@@ -204,7 +271,7 @@ mod tests {
         let (c10, s10) = (10f32.to_radians().cos(), 10f32.to_radians().sin());
         let mut normals = vec![[s10, 0.0, c10]; 100];
         let jets: Vec<Option<LocalJet>> = (0..100).map(jet).collect();
-        let taken = blend_jets(&points, &mut normals, &jets, &PointIndex::new(&points), params, &[offset; 100]);
+        let taken = blend_jets(&points, &mut normals, &jets, None, &PointIndex::new(&points), params, &[offset; 100]).jet_points;
         (normals.iter().map(|n| f64::from(n[0].atan2(n[2])).to_degrees()).collect(), taken)
     }
 
@@ -259,6 +326,41 @@ mod tests {
         // without the rule the same points keep the factor
         let (angles, _) = blended(|_| jet_of(4.0, level), 0.05, FACTOR_3);
         assert!(angles.iter().all(|a| (a - mean_angle(0.52)).abs() < 1e-3), "{angles:?}");
+    }
+
+    /// `candidate_weights` against the minimum-variance weights worked by hand.
+    #[test]
+    fn three_candidates_by_their_measured_errors() {
+        let close = |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9;
+        // a plane far off: the two-way weights, 52 / (52 + 48) on the jet
+        let w = candidate_weights([100.0, 52.0 + 1e12, 48.0 + 1e12], 48.0);
+        assert!((w[0] - 0.52).abs() < 1e-6 && w[1] < 1e-9, "{w:?}");
+        // errors 4, 4, 4, the jet's and the plane's independent (they disagree by 4 + 4)
+        assert!(close(candidate_weights([8.0, 8.0, 8.0], 4.0), [1.0 / 3.0; 2]));
+        // errors F 6, J 4, P 9 with J and P sharing 2 (they disagree by 4 + 9 - 2 x 2): the
+        // inverse of [[6, 0, 0], [0, 4, 2], [0, 2, 9]] has row sums 1/6, 7/32, 2/32
+        assert!(close(candidate_weights([10.0, 15.0, 9.0], 4.0), [21.0 / 43.0, 6.0 / 43.0]));
+        // a plane that agrees with the jet is the same estimate: the two-way weight on the jet
+        assert!(close(candidate_weights([100.0, 100.0, 0.0], 48.0), [0.52, 0.0]));
+        // errors F 6, J 4 and P at least 8 - 4, independent: weights 1/6, 1/4, 1/4 over 2/3
+        assert!(close(candidate_weights([10.0, 6.0, 8.0], 4.0), [0.375, 0.375]));
+        // a plane without error takes all; a field without error keeps all
+        assert!(close(candidate_weights([10.0, 6.0, 4.0], 4.0), [0.0, 1.0]));
+        assert!(close(candidate_weights([3.0, 50.0, 40.0], 4.0), [0.0, 0.0]));
+    }
+
+    #[test]
+    fn a_plane_that_agrees_with_its_jet_is_not_counted_twice() {
+        // every point's plane along its jet: the same weight 0.52 as without planes
+        let points: Vec<[f32; 3]> = (0..100).map(|i| [(i % 10) as f32 * 0.01, (i / 10) as f32 * 0.01, 0.0]).collect();
+        let (c10, s10) = (10f32.to_radians().cos(), 10f32.to_radians().sin());
+        let mut normals = vec![[s10, 0.0, c10]; 100];
+        let jets = vec![jet_of(4.0, 0.0); 100];
+        let planes = vec![plane([0.0, 0.0, 1.0], 0.0); 100];
+        let counts = blend_jets(&points, &mut normals, &jets, Some(&planes), &PointIndex::new(&points), FACTOR_3, &[0.0; 100]);
+        let angles: Vec<f64> = normals.iter().map(|n| f64::from(n[0].atan2(n[2])).to_degrees()).collect();
+        assert!(angles.iter().all(|a| (a - mean_angle(0.52)).abs() < 1e-3), "{angles:?}");
+        assert_eq!(counts, BlendCounts { jet_points: 100, plane_points: 0 });
     }
 
     #[test]

@@ -3,7 +3,7 @@
 
 use crate::convergence::{ConvergenceParams, ConvergenceWatch, StopReason, TrainingPlan};
 use crate::inference::{aggregate_normals, project_points, sample_field, Aggregation, FieldSample, EVAL_CHUNK};
-use crate::local_directions::{blend_jets, take_jets, take_resolved_planes, BlendParams, LocalFitParams};
+use crate::local_directions::{blend_jets, take_jets, take_resolved_planes, BlendCounts, BlendParams, LocalFitParams};
 use crate::network::{Mlp, Workspace};
 use crate::orientation::{check_orientation, face_viewpoints, turn_lone_signs, turn_stacked_layers, FieldCrossings, OrientationCheck, OrientationParams, PointContext};
 use crate::train::{Schedule, Trainer, TrainingSet};
@@ -110,7 +110,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
         st.report(Stage::Inference, 1, 1, None);
         Ok((own, inward, oriented))
     })?;
-    let Oriented { normals: inlier_normals, check: orientation, local_fit_points, jet_points, stacked_layer_turns, lone_point_turns } = oriented;
+    let Oriented { normals: inlier_normals, check: orientation, local_fit_points, blended, stacked_layer_turns, lone_point_turns } = oriented;
     // Outliers take the field's normal at their place, turned as the cloud was (or to face
     // their viewpoint), and no evidence for its sign.
     let (normals, confidence) = stages.run(Stage::Inference, |_| {
@@ -184,7 +184,8 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
             orientation_inverted: orientation.inverted,
             orientation_flipped: orientation.flipped,
             local_fit_points,
-            jet_points,
+            jet_points: blended.jet_points,
+            blend_plane_points: blended.plane_points,
             stacked_layer_turns,
             lone_point_turns,
             mean_confidence,
@@ -419,8 +420,8 @@ struct Oriented {
     check: OrientationCheck,
     /// Normals whose direction a local plane fit gave.
     local_fit_points: usize,
-    /// Normals whose direction an adaptive jet gave.
-    jet_points: usize,
+    /// Normals whose direction an adaptive jet gave, and (in the blend) a plane.
+    blended: BlendCounts,
     /// Normals turned at the end because they pointed into a same-facing layer.
     stacked_layer_turns: usize,
     /// Normals turned last because their sign stood alone against their neighbours'.
@@ -461,16 +462,18 @@ fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], f: &[f32], viewpoi
         Some(views) => face_viewpoints(points, &mut normals, views),
         None => check_orientation(points, &mut normals, &index, params, PointContext { planes: planes.as_deref(), field: Some(f) }),
     };
-    let jet_points = if config.jet_directions {
+    let blended = if config.jet_directions {
         // each point's jet among the points on its side: the two sides of a thin wall apart
         let jets = adaptive_jets(points, Some(&normals), &index, config.jet_noise_factor);
         if config.jet_blend {
-            blend_jets(points, &mut normals, &jets, &index, BlendParams { bias_factor: config.jet_bias_factor, field_excess: config.jet_bias_field_excess }, f)
+            let blend_planes = (config.jet_blend_plane_neighbours > 0).then(|| local_planes(points, &index, config.jet_blend_plane_neighbours));
+            let params = BlendParams { bias_factor: config.jet_bias_factor, field_excess: config.jet_bias_field_excess };
+            blend_jets(points, &mut normals, &jets, blend_planes.as_deref(), &index, params, f)
         } else {
-            take_jets(&mut normals, &jets)
+            BlendCounts { jet_points: take_jets(&mut normals, &jets), plane_points: 0 }
         }
     } else {
-        0
+        BlendCounts::default()
     };
     // the final sign rules run where the visibility check flips, at the spacing it measured
     let spacing = check.spacing.filter(|_| config.orient_by_visibility);
@@ -485,7 +488,7 @@ fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], f: &[f32], viewpoi
         Some(spacing) if config.orient_lone_points => turn_lone_signs(points, &mut normals, &index, spacing, &mut check.confidence),
         _ => 0,
     };
-    Oriented { normals, check, local_fit_points, jet_points, stacked_layer_turns, lone_point_turns }
+    Oriented { normals, check, local_fit_points, blended, stacked_layer_turns, lone_point_turns }
 }
 
 /// Marching over the cloud's normalized bounding box padded by `mesh_padding`, mapped back.

@@ -257,15 +257,19 @@ fn blended_jets_lean_to_the_better_of_field_and_jets() {
     let field = FitConfig { noise_adaptive: false, ..config(&[Task::Normals], 300) };
     let jets = FitConfig { jet_directions: true, ..field.clone() };
     let blend = FitConfig { jet_blend: true, jet_bias_factor: 4.0, ..jets.clone() };
+    let with_planes = FitConfig { jet_blend_plane_neighbours: 30, ..blend.clone() };
     for noise in [0.03, 0.0] {
         let (cloud, gt) = sphere(2000, 1.0, noise, 2);
         let rmse = |c: &FitConfig| {
             let out = fit(&cloud, c, &|_: &Progress| {}, &CancelToken::new()).unwrap();
-            (normal_errors(&out.normals, &gt).rmse_unoriented, out.summary.jet_points)
+            (normal_errors(&out.normals, &gt).rmse_unoriented, out.summary.jet_points, out.summary.blend_plane_points)
         };
-        let ((f, _), (j, _), (b, taken)) = (rmse(&field), rmse(&jets), rmse(&blend));
-        eprintln!("noise {noise}: field {f}, jets {j}, blend {b} ({taken} took mostly their jets)");
+        let ((f, _, _), (j, _, _), (b, taken, no_planes), (bp, _, on_planes)) = (rmse(&field), rmse(&jets), rmse(&blend), rmse(&with_planes));
+        assert_eq!(no_planes, 0, "without the plane candidate no point takes a plane");
+        assert!(on_planes <= 2000, "{on_planes} of 2000 points took their planes");
+        eprintln!("noise {noise}: field {f}, jets {j}, blend {b} ({taken} took mostly their jets), with planes {bp} ({on_planes} mostly their planes)");
         assert!(b < (f + j) / 2.0, "noise {noise}: field {f}, jets {j}, blend {b} degrees");
+        assert!(bp < (f + j) / 2.0, "noise {noise}: field {f}, jets {j}, blend with planes {bp} degrees");
     }
 }
 
