@@ -288,9 +288,11 @@ pub struct FitConfig {
     /// noise explains, the field smooths detail the jets resolve, as on a dense scan (0: the
     /// factor everywhere).
     pub jet_bias_field_excess: f64,
-    /// In `jet_blend`, the points (the point included, 4 to 128) of a third candidate, each
-    /// point's local plane, weighed with the field's and the jet's directions by error
-    /// variances measured from how the three disagree (0: no plane candidate).
+    /// In `jet_blend`, the least number of points (the point included, 4 to 128) of a third
+    /// candidate, each point's local plane, weighed with the field's and the jet's directions
+    /// by error variances measured from how the three disagree (0: no plane candidate). A
+    /// denser cloud's planes take `lgsf_geom::noise_neighbours` points if that is more (30
+    /// at 100K points), so that they cover about the same area as at 20K.
     pub jet_blend_plane_neighbours: usize,
     /// Points in each local plane fit, the point included (4 to 64).
     pub local_fit_neighbours: usize,
@@ -522,8 +524,8 @@ impl FitConfig {
             // is large against the spacing (BENCHMARKS.md, "Field or jet, point by point"),
             // and where the points lie further from the field than their noise explains, as on
             // a dense scan's detail (BENCHMARKS.md, "Field or jet on a dense scan"); each
-            // point's 30-point plane is weighed with the two (BENCHMARKS.md, "A third
-            // candidate: the local plane").
+            // point's plane through 10 points (30 at 100K) is weighed with the two
+            // (BENCHMARKS.md, "A third candidate: the local plane").
             Preset::Default => Self {
                 max_iter: 35_000,
                 warm_up: 3_500,
@@ -531,7 +533,7 @@ impl FitConfig {
                 jet_directions: true,
                 jet_blend: true,
                 jet_bias_field_excess: 0.001,
-                jet_blend_plane_neighbours: 30,
+                jet_blend_plane_neighbours: 10,
                 ..small_batch.clone()
             },
             // 1,500 steps for every cloud from the learned initialization; on clean and
@@ -874,7 +876,7 @@ mod tests {
     #[test]
     fn default_takes_jets_where_they_resolve_the_surface() {
         let c = FitConfig::preset(Preset::Default);
-        assert_eq!((c.jet_directions, c.jet_blend, c.jet_bias_factor, c.jet_bias_field_excess, c.jet_blend_plane_neighbours), (true, true, 4.0, 0.001, 30));
+        assert_eq!((c.jet_directions, c.jet_blend, c.jet_bias_factor, c.jet_bias_field_excess, c.jet_blend_plane_neighbours), (true, true, 4.0, 0.001, 10));
         for neighbours in [0, 4, 128] {
             assert!(FitConfig { jet_blend_plane_neighbours: neighbours, ..c.clone() }.validate().is_ok(), "{neighbours}");
         }

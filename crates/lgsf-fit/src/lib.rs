@@ -117,8 +117,8 @@ pub struct FitSummary {
     /// with `FitConfig::jet_blend` more than half their jet's; the rest keep the field's
     /// (or a local plane's).
     pub jet_points: usize,
-    /// Normals that took more than half of the direction of their plane through their
-    /// `FitConfig::jet_blend_plane_neighbours` nearest points, the blend's third candidate.
+    /// Normals that took more than half of the direction of their local plane, the blend's
+    /// third candidate (`FitConfig::jet_blend_plane_neighbours`).
     pub blend_plane_points: usize,
     /// Normals turned at the end because they pointed into a layer just in front of them that
     /// faces their way (`FitConfig::orient_stacked_layers`); not in `orientation_flipped`.

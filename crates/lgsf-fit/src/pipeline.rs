@@ -8,7 +8,7 @@ use crate::network::{Mlp, Workspace};
 use crate::orientation::{check_orientation, face_viewpoints, turn_lone_signs, turn_stacked_layers, FieldCrossings, OrientationCheck, OrientationParams, PointContext};
 use crate::train::{Schedule, Trainer, TrainingSet};
 use crate::{CancelToken, FitConfig, Init, FitError, FitOutput, FitSummary, LossTerms, OrientationSource, Progress, ProgressFn, SignEvidence, Stage, StoredField, Task, TrainingRound};
-use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, adaptive_jets, find_outliers, local_planes, cloud_noise_ratio, GridSpec, Normalization, OutlierRule, PointIndex, QuerySampling};
+use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, adaptive_jets, find_outliers, local_planes, cloud_noise_ratio, noise_neighbours, GridSpec, Normalization, OutlierRule, PointIndex, QuerySampling};
 use lgsf_io::{PointCloud, TriangleMesh};
 use rand::seq::index::sample;
 use rand::SeedableRng;
@@ -466,7 +466,10 @@ fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], f: &[f32], viewpoi
         // each point's jet among the points on its side: the two sides of a thin wall apart
         let jets = adaptive_jets(points, Some(&normals), &index, config.jet_noise_factor);
         if config.jet_blend {
-            let blend_planes = (config.jet_blend_plane_neighbours > 0).then(|| local_planes(points, &index, config.jet_blend_plane_neighbours));
+            // the plane covers the area of a few neighbours at the reference density, as the
+            // noise ratio's covariances do, and never fewer points than configured
+            let plane_neighbours = config.jet_blend_plane_neighbours.max(noise_neighbours(points.len()));
+            let blend_planes = (config.jet_blend_plane_neighbours > 0).then(|| local_planes(points, &index, plane_neighbours));
             let params = BlendParams { bias_factor: config.jet_bias_factor, field_excess: config.jet_bias_field_excess };
             blend_jets(points, &mut normals, &jets, blend_planes.as_deref(), &index, params, f)
         } else {
