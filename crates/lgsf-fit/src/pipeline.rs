@@ -468,10 +468,19 @@ fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], f: &[f32], viewpoi
         if config.jet_blend {
             // the plane covers the area of a few neighbours at the reference density, as the
             // noise ratio's covariances do, and never fewer points than configured
+            // (the sign check's planes when they are the same size)
             let plane_neighbours = config.jet_blend_plane_neighbours.max(noise_neighbours(points.len()));
-            let blend_planes = (config.jet_blend_plane_neighbours > 0).then(|| local_planes(points, &index, plane_neighbours));
+            let own_planes;
+            let blend_planes = match &planes {
+                _ if config.jet_blend_plane_neighbours == 0 => None,
+                Some(planes) if plane_neighbours == config.local_fit_neighbours => Some(planes.as_slice()),
+                _ => {
+                    own_planes = local_planes(points, &index, plane_neighbours);
+                    Some(own_planes.as_slice())
+                }
+            };
             let params = BlendParams { bias_factor: config.jet_bias_factor, field_excess: config.jet_bias_field_excess };
-            blend_jets(points, &mut normals, &jets, blend_planes.as_deref(), &index, params, f)
+            blend_jets(points, &mut normals, &jets, blend_planes, &index, params, f)
         } else {
             BlendCounts { jet_points: take_jets(&mut normals, &jets), plane_points: 0 }
         }
