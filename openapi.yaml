@@ -252,7 +252,9 @@ paths:
         that took more than half of the blend's third candidate, their local plane),
         stacked_layer_turns (normals
         turned because they pointed into a layer just in front of them that faces their
-        way), lone_point_turns (normals turned last because nearly all of their nearest
+        way), parity_turns (normals turned because the parity of the cloud's layers in
+        front of them, seen from many directions, said they faced the wrong way),
+        lone_point_turns (normals turned last because nearly all of their nearest
         points, trusted by the views, faced the other way), steps_run
         (training steps of all rounds together), stop_reason (max_iter, converged or
         time_budget, for the field's training) and rounds (each round's steps_run, max_iter,

@@ -11,7 +11,7 @@ const MAX_DENOISE_ROUNDS: usize = 10;
 const MAX_TIME_BUDGET_S: f64 = 30.0 * 86_400.0;
 
 /// The fields the noisy profile replaces, with their `noisy_*` counterparts.
-const NOISY_COUNTERPARTS: [(&str, &str); 13] = [
+const NOISY_COUNTERPARTS: [(&str, &str); 14] = [
     ("max_iter", "noisy_max_iter"),
     ("knn_k", "noisy_knn_k"),
     ("kappa", "noisy_kappa"),
@@ -22,6 +22,7 @@ const NOISY_COUNTERPARTS: [(&str, &str); 13] = [
     ("orientation_threshold", "noisy_orientation_threshold"),
     ("orient_globally", "noisy_orient_globally"),
     ("orient_stacked_layers", "noisy_orient_stacked_layers"),
+    ("orient_by_parity", "noisy_orient_by_parity"),
     ("orient_lone_points", "noisy_orient_lone_points"),
     ("local_fit", "noisy_local_fit"),
     ("jet_directions", "noisy_jet_directions"),
@@ -242,6 +243,8 @@ pub struct FitConfig {
     pub noisy_orient_stacked_layers: bool,
     /// `orient_lone_points` for a noisy cloud.
     pub noisy_orient_lone_points: bool,
+    /// `orient_by_parity` for a noisy cloud.
+    pub noisy_orient_by_parity: bool,
     /// Refits on the denoised cloud after the first projection (at most 10).
     pub denoise_rounds: usize,
     /// Flip the normals whose sign the cloud's visibility contradicts: each point is looked
@@ -320,6 +323,13 @@ pub struct FitConfig {
     /// the field passes between, add up to about their distance (BENCHMARKS.md, "Stacked
     /// layers on their own crossings").
     pub stacked_layer_field_share: f64,
+    /// Then (when the visibility check flips), turn the normals whose layer the parity of the
+    /// cloud's layers in front of it contradicts: seen from each of the check's views through
+    /// a depth buffer of discs, a point of a closed surface with an even number of layers in
+    /// front faces the view, with an odd number faces away, whether or not the view sees it
+    /// (BENCHMARKS.md, "Parity of the layers in front"). Off for noisy clouds in every preset
+    /// (`noisy_orient_by_parity`), whose discs do not lie on their surface.
+    pub orient_by_parity: bool,
     /// Last (when the visibility check flips), turn a normal whose nearest points nearly all
     /// face the other way, about its own tangent plane and with signs the views back: a point
     /// left over in a rough place of a dense scan or on the edge of a region the checks
@@ -432,6 +442,8 @@ impl FitConfig {
             orient_stacked_layers: false,
             noisy_orient_stacked_layers: false,
             stacked_layer_field_share: 0.3,
+            orient_by_parity: false,
+            noisy_orient_by_parity: false,
             orient_lone_points: false,
             noisy_orient_lone_points: false,
             viewpoint: None,
@@ -492,6 +504,9 @@ impl FitConfig {
             // or filled a gap of a few, one side points into the other; the views cannot see
             // it (BENCHMARKS.md, "Stacked layers").
             orient_stacked_layers: true,
+            // Then the walls no view reaches take the sign the parity of the layers in front
+            // of them gives (BENCHMARKS.md, "Parity of the layers in front").
+            orient_by_parity: true,
             // Then a point whose trusted neighbours nearly all face the other way about its own
             // tangent plane takes their sign (BENCHMARKS.md, "Lone signs").
             orient_lone_points: true,
@@ -576,7 +591,7 @@ impl FitConfig {
     /// scales the preset's warm-up by the same factor. A field the noisy profile replaces
     /// (`max_iter`, `knn_k`, `kappa`, `theta_deg`, `denoise_rounds`, `orient_by_visibility`,
     /// `orientation_evidence`, `orientation_threshold`, `orient_globally`, `orient_stacked_layers`,
-    /// `orient_lone_points`, `local_fit`, `jet_directions`), given without its `noisy_*` counterpart, sets both: an explicit
+    /// `orient_by_parity`, `orient_lone_points`, `local_fit`, `jet_directions`), given without its `noisy_*` counterpart, sets both: an explicit
     /// value is meant for every cloud.
     pub fn from_params(params: &serde_json::Value) -> Result<Self, ConfigError> {
         let obj = match params {
@@ -743,6 +758,7 @@ impl FitConfig {
             local_fit: self.noisy_local_fit,
             orient_globally: self.noisy_orient_globally,
             orient_stacked_layers: self.noisy_orient_stacked_layers,
+            orient_by_parity: self.noisy_orient_by_parity,
             orient_lone_points: self.noisy_orient_lone_points,
             jet_directions: self.noisy_jet_directions,
             ..self.clone()
@@ -988,15 +1004,16 @@ mod tests {
             assert!(c.orient_globally && !noisy.orient_globally, "a noisy cloud keeps its field's sign where no view decides");
             assert!(c.orient_stacked_layers && !noisy.orient_stacked_layers, "noise puts points in front of each other");
             assert!(c.orient_lone_points && !noisy.orient_lone_points);
+            assert!(c.orient_by_parity && !noisy.orient_by_parity, "a noisy cloud's discs do not lie on its surface");
             assert_eq!(c.stacked_layer_field_share, if preset == Preset::Fast { 0.5 } else { 0.3 });
         }
         for share in [-0.1, 1.5, f64::NAN] {
             assert!(FitConfig { stacked_layer_field_share: share, ..FitConfig::default() }.validate().is_err(), "{share}");
         }
-        assert!(!FitConfig::paper().orient_stacked_layers && !FitConfig::paper().orient_lone_points);
-        let on = FitConfig::from_params(&serde_json::json!({"orient_stacked_layers": true, "orient_lone_points": true})).unwrap();
+        assert!(!FitConfig::paper().orient_stacked_layers && !FitConfig::paper().orient_lone_points && !FitConfig::paper().orient_by_parity);
+        let on = FitConfig::from_params(&serde_json::json!({"orient_stacked_layers": true, "orient_lone_points": true, "orient_by_parity": true})).unwrap();
         let noisy = on.adapted_to_noise(1.0);
-        assert!(noisy.orient_stacked_layers && noisy.orient_lone_points, "an explicit value reaches noisy clouds");
+        assert!(noisy.orient_stacked_layers && noisy.orient_lone_points && noisy.orient_by_parity, "an explicit value reaches noisy clouds");
         let paper = FitConfig::paper();
         assert!(!paper.local_fit && !paper.adapted_to_noise(1.0).local_fit, "the paper's method is unchanged");
         let c = FitConfig::from_params(&serde_json::json!({"orientation_evidence": "neighbours", "local_fit": true})).unwrap();

@@ -123,6 +123,10 @@ pub struct FitSummary {
     /// Normals turned at the end because they pointed into a layer just in front of them that
     /// faces their way (`FitConfig::orient_stacked_layers`); not in `orientation_flipped`.
     pub stacked_layer_turns: usize,
+    /// Normals turned then because the parity of the cloud's layers in front of them, seen
+    /// from many directions, said they faced the wrong way (`FitConfig::orient_by_parity`);
+    /// not in `orientation_flipped`.
+    pub parity_turns: usize,
     /// Normals turned last because nearly all of their nearest points, about their tangent
     /// plane and trusted by the views, faced the other way (`FitConfig::orient_lone_points`);
     /// not in `orientation_flipped`.

@@ -42,10 +42,16 @@
 //! of the two lies on its own crossing of the field: two overlapping scans of one surface,
 //! which the field passes between, are no wall.
 //!
+//! The same alternation holds along every line of sight: a point with an even number of
+//! layers of the cloud in front of it faces the view, one with an odd number faces away,
+//! whether or not any view sees it. Counted through a depth buffer of discs and pooled over
+//! each point's own layer, it turns the walls the field signed wrong and the views cannot
+//! reach ([`parity_turns`], after the stacked layers, for clean and low-noise clouds).
+//!
 //! Last, a point that stands alone against a neighbourhood facing the other way, in its own
 //! tangent plane and trusted by the views, takes its neighbours' sign ([`lone_sign_turns`]).
 
-use lgsf_geom::{splat_visibility_votes, visibility_votes, LocalPlane, PointIndex, SplatParams, VisibilityParams, VisibilityVotes};
+use lgsf_geom::{splat_parity_votes, splat_visibility_votes, visibility_votes, LocalPlane, PointIndex, SplatParams, VisibilityParams, VisibilityVotes};
 use rayon::prelude::*;
 
 use crate::config::SignEvidence;
@@ -137,6 +143,16 @@ const LAYER_MIN_POINTS: usize = 6;
 /// patchy, fewer wrong turns are made than at a half (BENCHMARKS.md, "Stacked layers").
 const STACKED_SHARE: f32 = 0.75;
 
+/// Weight of a parity vote per layer in front of the point ([`splat_parity_votes`]): each
+/// layer counted may be a miscount.
+const PARITY_LAYER_DECAY: f32 = 0.8;
+
+/// Share of the pooled parity evidence against a sign above which it is turned: at 0.2 the
+/// stress set's walls gain a little more, but the public shapes' thin folds, whose meshes
+/// touch and cross themselves (no closed surface to count crossings on), lose (BENCHMARKS.md,
+/// "Parity of the layers in front").
+const PARITY_FLIP_RATIO: f32 = 0.3;
+
 /// Nearest points (the point excluded) that a point's sign is set against by [`lone_sign_turns`].
 const LONE_NEIGHBOURS: usize = 16;
 
@@ -203,18 +219,13 @@ pub(crate) struct PointContext<'a> {
 /// these points), with what `context` gives.
 pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], index: &PointIndex, params: OrientationParams, context: PointContext<'_>) -> OrientationCheck {
     let n = points.len();
-    let stride = (n / SPACING_SAMPLES).max(1);
     let (mut votes, spacing) = match params.evidence {
         SignEvidence::Neighbours | SignEvidence::Sides => {
             let spacing = median_spacing(points, index);
             (visibility_votes(points, normals, spacing, &VisibilityParams { views: params.views, ..VisibilityParams::default() }), spacing)
         }
         SignEvidence::Sheets => {
-            // every point's distance sizes its disc; the strided ones give the spacing
-            let distances = index.kth_neighbor_distances(points, SPACING_NEIGHBOUR);
-            let spacing = median(&mut distances.iter().step_by(stride).copied().collect::<Vec<_>>());
-            let (lo, hi) = (DISC_RADIUS_RANGE.0 * spacing, DISC_RADIUS_RANGE.1 * spacing);
-            let radii: Vec<f32> = distances.iter().map(|d| (DISC_RADIUS * d).clamp(lo, hi)).collect();
+            let (radii, spacing) = disc_radii(points, index);
             (splat_visibility_votes(points, normals, &radii, spacing, &SplatParams { views: params.views, ..SplatParams::default() }), spacing)
         }
     };
@@ -400,6 +411,17 @@ fn sheets(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, spacing
         .collect()
 }
 
+/// The disc radius of each of `points` (`DISC_RADIUS` times its distance to its
+/// `SPACING_NEIGHBOUR`-th neighbour, within `DISC_RADIUS_RANGE`) and the median of those
+/// distances over at most `SPACING_SAMPLES` evenly strided points, the spacing.
+fn disc_radii(points: &[[f32; 3]], index: &PointIndex) -> (Vec<f32>, f32) {
+    let stride = (points.len() / SPACING_SAMPLES).max(1);
+    let distances = index.kth_neighbor_distances(points, SPACING_NEIGHBOUR);
+    let spacing = median(&mut distances.iter().step_by(stride).copied().collect::<Vec<_>>());
+    let (lo, hi) = (DISC_RADIUS_RANGE.0 * spacing, DISC_RADIUS_RANGE.1 * spacing);
+    (distances.iter().map(|d| (DISC_RADIUS * d).clamp(lo, hi)).collect(), spacing)
+}
+
 /// The median distance of `points` to their `SPACING_NEIGHBOUR`-th neighbour, over at most
 /// `SPACING_SAMPLES` evenly strided ones.
 fn median_spacing(points: &[[f32; 3]], index: &PointIndex) -> f32 {
@@ -425,6 +447,15 @@ pub(crate) struct FieldCrossings<'a> {
 /// more of them.
 pub(crate) fn turn_stacked_layers(points: &[[f32; 3]], normals: &mut [[f32; 3]], index: &PointIndex, spacing: f32, field: FieldCrossings<'_>, confidence: &mut [f32]) -> usize {
     let turns = stacked_layer_turns(points, normals, index, spacing, field);
+    turn_where(normals, confidence, &turns)
+}
+
+/// Turns the outward unit `normals` of `points` whose layer's parity votes contradict them
+/// ([`parity_turns`]), each point's `confidence` with its sign; returns how many were turned.
+/// Run after the directions are final: the votes are counted on discs in the normals'
+/// tangent planes.
+pub(crate) fn turn_by_parity(points: &[[f32; 3]], normals: &mut [[f32; 3]], index: &PointIndex, views: usize, confidence: &mut [f32]) -> usize {
+    let turns = parity_turns(points, normals, index, views);
     turn_where(normals, confidence, &turns)
 }
 
@@ -510,6 +541,30 @@ fn lone_sign_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex
             let count = along.len();
             let behind = -median(&mut along) / spacing;
             trust > LONE_MIN_TRUST * count as f32 && LONE_TIERS.iter().any(|&(least, max_behind)| count >= least && behind < max_behind)
+        })
+        .collect()
+}
+
+/// Which of the outward unit `normals` of `points` to turn because the parity of the layers
+/// in front of them, seen from `views` directions ([`splat_parity_votes`]), says they face
+/// the wrong way: the votes of each point and of the points of its layer among its
+/// `POOLED_NEIGHBOURS` nearest (within `SHEET_MAX_OFFSET` spacings of its tangent plane and
+/// facing its way by `SHEET_MIN_COSINE`), pooled, below `-PARITY_FLIP_RATIO` of their weight
+/// with a weight of at least `MIN_FLIP_WEIGHT`. Pooling over the layer keeps a thin wall's two
+/// sides apart, where pooling over every neighbour would mix their votes.
+fn parity_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, views: usize) -> Vec<bool> {
+    let (radii, spacing) = disc_radii(points, index);
+    let params = SplatParams { views, ..SplatParams::default() };
+    let votes = splat_parity_votes(points, normals, &radii, spacing, &params, PARITY_LAYER_DECAY);
+    let k = POOLED_NEIGHBOURS + 1;
+    let neighbours = index.nearest_batch(points, k);
+    (0..points.len())
+        .into_par_iter()
+        .map(|i| {
+            let layer = neighbours[i * k..(i + 1) * k].iter().map(|&j| j as usize).filter(|&j| j != i).take(POOLED_NEIGHBOURS);
+            let on_layer = layer.filter(|&j| dot(offset(points, i, j), normals[i]).abs() < SHEET_MAX_OFFSET * spacing && dot(normals[i], normals[j]) > SHEET_MIN_COSINE);
+            let (vote, weight) = on_layer.fold((votes.vote[i], votes.weight[i]), |(v, w), j| (v + votes.vote[j], w + votes.weight[j]));
+            weight >= MIN_FLIP_WEIGHT && vote < -PARITY_FLIP_RATIO * weight
         })
         .collect()
 }
@@ -703,6 +758,28 @@ mod tests {
             let near: Vec<f32> = between.iter().map(|v| v * scale).collect();
             assert_eq!(stacked_turns(&points, &mut normals, &near, &mut vec![0.8; points.len()]), turned, "scale {scale}");
         }
+    }
+
+    #[test]
+    fn parity_turns_a_closed_shell_s_hidden_inner_wall() {
+        // a sphere of radius 0.4 around one of 0.36, the solid between them: a field that
+        // filled the cavity points the inner sphere's normals outward, where no view reaches
+        let (mut points, mut truth) = sphere(4000);
+        let inner: Vec<[f32; 3]> = sphere_directions(3240);
+        points.extend(inner.iter().map(|d| d.map(|c| 0.36 * c)));
+        truth.extend(inner.iter().map(|d| d.map(|c| -c)));
+        let wrong: Vec<[f32; 3]> = truth.iter().enumerate().map(|(i, n)| if i < 4000 { *n } else { n.map(|c| -c) }).collect();
+        let index = PointIndex::new(&points);
+        let mut normals = wrong.clone();
+        let mut confidence = vec![0.5f32; points.len()];
+        let turned = turn_by_parity(&points, &mut normals, &index, 64, &mut confidence);
+        let right = (4000..points.len()).filter(|&i| dot(normals[i], truth[i]) > 0.0).count();
+        assert!(right as f64 > 0.99 * 3240.0, "{right} of the inner 3,240 right");
+        assert!((0..4000).all(|i| normals[i] == truth[i]), "the outer sphere keeps its signs");
+        assert_eq!(turned, right);
+        // the right signs turn nothing
+        let mut normals = truth.clone();
+        assert_eq!(turn_by_parity(&points, &mut normals, &index, 64, &mut confidence), 0);
     }
 
     #[test]

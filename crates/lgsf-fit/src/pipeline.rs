@@ -5,7 +5,7 @@ use crate::convergence::{ConvergenceParams, ConvergenceWatch, StopReason, Traini
 use crate::inference::{aggregate_normals, project_points, sample_field, Aggregation, FieldSample, EVAL_CHUNK};
 use crate::local_directions::{blend_jets, take_jets, take_resolved_planes, BlendCounts, BlendParams, LocalFitParams};
 use crate::network::{Mlp, Workspace};
-use crate::orientation::{check_orientation, face_viewpoints, turn_lone_signs, turn_stacked_layers, FieldCrossings, OrientationCheck, OrientationParams, PointContext};
+use crate::orientation::{check_orientation, face_viewpoints, turn_by_parity, turn_lone_signs, turn_stacked_layers, FieldCrossings, OrientationCheck, OrientationParams, PointContext};
 use crate::train::{Schedule, Trainer, TrainingSet};
 use crate::{CancelToken, FitConfig, Init, FitError, FitOutput, FitSummary, LossTerms, OrientationSource, Progress, ProgressFn, SignEvidence, Stage, StoredField, Task, TrainingRound};
 use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, adaptive_jets, find_outliers, local_planes, cloud_noise_ratio, noise_neighbours, GridSpec, Normalization, OutlierRule, PointIndex, QuerySampling};
@@ -110,7 +110,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
         st.report(Stage::Inference, 1, 1, None);
         Ok((own, inward, oriented))
     })?;
-    let Oriented { normals: inlier_normals, check: orientation, local_fit_points, blended, stacked_layer_turns, lone_point_turns } = oriented;
+    let Oriented { normals: inlier_normals, check: orientation, local_fit_points, blended, stacked_layer_turns, parity_turns, lone_point_turns } = oriented;
     // Outliers take the field's normal at their place, turned as the cloud was (or to face
     // their viewpoint), and no evidence for its sign.
     let (normals, confidence) = stages.run(Stage::Inference, |_| {
@@ -187,6 +187,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
             jet_points: blended.jet_points,
             blend_plane_points: blended.plane_points,
             stacked_layer_turns,
+            parity_turns,
             lone_point_turns,
             mean_confidence,
             steps_run: training.iter().map(|r| r.steps_run).sum(),
@@ -424,6 +425,8 @@ struct Oriented {
     blended: BlendCounts,
     /// Normals turned at the end because they pointed into a same-facing layer.
     stacked_layer_turns: usize,
+    /// Normals turned then because the parity of the layers in front of them said so.
+    parity_turns: usize,
     /// Normals turned last because their sign stood alone against their neighbours'.
     lone_point_turns: usize,
 }
@@ -438,7 +441,8 @@ struct Oriented {
 /// `config.orient_by_visibility`) and rated, then the directions of adaptive jets on the
 /// checked sides, taken or weighed against the field's (`config.jet_directions`,
 /// `config.jet_blend`); last, with the visibility check flipping, the layers that point into a
-/// same-facing layer in front of them are turned (`config.orient_stacked_layers`), then the
+/// same-facing layer in front of them are turned (`config.orient_stacked_layers`), then those
+/// the parity of the layers in front of them contradicts (`config.orient_by_parity`), then the
 /// points whose sign stands alone against their trusted neighbours' (`config.orient_lone_points`).
 fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], f: &[f32], viewpoints: Option<&[[f32; 3]]>, config: &FitConfig) -> Oriented {
     let mut normals: Vec<[f32; 3]> = inward.iter().map(|n| n.map(|v| -v)).collect();
@@ -496,11 +500,15 @@ fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], f: &[f32], viewpoi
         }
         _ => 0,
     };
+    let parity_turns = match spacing {
+        Some(_) if config.orient_by_parity => turn_by_parity(points, &mut normals, &index, config.orientation_views, &mut check.confidence),
+        _ => 0,
+    };
     let lone_point_turns = match spacing {
         Some(spacing) if config.orient_lone_points => turn_lone_signs(points, &mut normals, &index, spacing, &mut check.confidence),
         _ => 0,
     };
-    Oriented { normals, check, local_fit_points, blended, stacked_layer_turns, lone_point_turns }
+    Oriented { normals, check, local_fit_points, blended, stacked_layer_turns, parity_turns, lone_point_turns }
 }
 
 /// Marching over the cloud's normalized bounding box padded by `mesh_padding`, mapped back.

@@ -34,4 +34,4 @@ pub use noise::{cloud_noise_ratio, noise_neighbours, noise_ratio};
 pub use normalize::{bounding_box, Normalization};
 pub use outliers::{find_outliers, OutlierRule};
 pub use sampling::{build_query_set, QuerySampling, QuerySet};
-pub use visibility::{sphere_directions, splat_visibility_votes, visibility_votes, SplatParams, VisibilityParams, VisibilityVotes};
+pub use visibility::{sphere_directions, splat_parity_votes, splat_visibility_votes, visibility_votes, SplatParams, VisibilityParams, VisibilityVotes};

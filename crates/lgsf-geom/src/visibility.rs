@@ -15,6 +15,13 @@
 //! ([`visibility_votes`]); or as discs in the points' tangent planes, whose depths are
 //! compared on the discs' planes so that the tolerance can be a fraction of a spacing and the
 //! far side of a clean thin wall stays hidden ([`splat_visibility_votes`]).
+//!
+//! Points behind the front are evidence too, on a closed surface: along a line of sight the
+//! crossings alternate between entering and leaving the solid, so a point on the `k`-th layer
+//! of discs from the front (counted from 0) faces the view when `k` is even and faces away
+//! when it is odd ([`splat_parity_votes`]). The count depends on the normals' lines (and,
+//! for a wall thinner than the depth tolerance, on which way its discs face), and reaches the
+//! inner walls of a closed shell that no view sees.
 
 use rayon::prelude::*;
 
@@ -64,6 +71,16 @@ impl VisibilityVotes {
 /// Views whose weights are held in memory at once.
 const VIEWS_AT_ONCE: usize = 8;
 
+/// Views whose disc layers are held in memory at once ([`splat_parity_votes`]): each holds
+/// every pixel a disc covers, some ten per point.
+const PARITY_VIEWS_AT_ONCE: usize = 2;
+
+/// Least `|n . d|` of a disc that counts as facing towards or away from the view in a layer.
+const MERGED_MIN_FACING: f32 = 0.3;
+
+/// Discs facing each way a layer needs to count as a merged wall ([`splat_parity_votes`]).
+const MERGED_MIN_DISCS: usize = 4;
+
 /// Most pixels along either side of a depth buffer: a cloud whose extent is many thousand
 /// spacings (far outliers) gets coarser pixels instead of an image of gigabytes.
 const MAX_IMAGE_SIDE: f32 = 2048.0;
@@ -91,7 +108,7 @@ pub fn visibility_votes(points: &[[f32; 3]], normals: &[[f32; 3]], spacing: f32,
     let Some((pixel, tolerance)) = buffer_scale(params.pixel, params.depth_tolerance, spacing) else {
         return VisibilityVotes::unseen(points.len());
     };
-    summed_votes(normals, params.views, |d| view_weights(points, d, pixel, tolerance))
+    summed_votes(normals, params.views, VIEWS_AT_ONCE, |d| view_weights(points, d, pixel, tolerance))
 }
 
 /// How a clean cloud is looked at as a surface of small discs ([`splat_visibility_votes`]).
@@ -129,7 +146,29 @@ pub fn splat_visibility_votes(points: &[[f32; 3]], normals: &[[f32; 3]], radii: 
     let Some((pixel, tolerance)) = buffer_scale(params.pixel, params.depth_tolerance, spacing) else {
         return VisibilityVotes::unseen(n);
     };
-    summed_votes(normals, params.views, |d| splat_view_weights(points, normals, radii, d, pixel, tolerance, params.min_facing))
+    summed_votes(normals, params.views, VIEWS_AT_ONCE, |d| DiscImage::new(points, normals, radii, d, pixel, params.min_facing).front_weights(points, tolerance))
+}
+
+/// The parity votes of `points` drawn as discs (as in [`splat_visibility_votes`]): seen from
+/// each direction, the discs that cover a pixel's centre are sorted by depth and grouped into
+/// layers (a new layer where the next disc lies more than the depth tolerance behind), and a
+/// point with `k` crossings in front of its layer in its own pixel gets the vote
+/// `+-layer_decay^k (n . d)`, `+` for even `k`: on a closed surface its outward normal faces
+/// the view when an even number of crossings lie in front of it. A layer counts as one
+/// crossing, or as two where at least `MERGED_MIN_DISCS` of its discs face the view and as
+/// many face away (by `MERGED_MIN_FACING`): a wall thinner than the tolerance, whose two sides
+/// merged into one layer, and whose own points get no vote (which side is which is below the
+/// tolerance). The weight decays with the crossings in front, each of which may be
+/// miscounted (a hole, a rim, a wall whose sides merged with one sign). Negating every normal
+/// negates the votes and keeps the weights; views are summed in view order (the same result
+/// for any thread count). Panics if the slices differ in length.
+pub fn splat_parity_votes(points: &[[f32; 3]], normals: &[[f32; 3]], radii: &[f32], spacing: f32, params: &SplatParams, layer_decay: f32) -> VisibilityVotes {
+    let n = points.len();
+    assert!(normals.len() == n && radii.len() == n, "splat_parity_votes: {n} points, {} normals, {} radii", normals.len(), radii.len());
+    let Some((pixel, tolerance)) = buffer_scale(params.pixel, params.depth_tolerance, spacing) else {
+        return VisibilityVotes::unseen(n);
+    };
+    summed_votes(normals, params.views, PARITY_VIEWS_AT_ONCE, |d| DiscImage::new(points, normals, radii, d, pixel, params.min_facing).parity_weights(points, normals, d, tolerance, layer_decay))
 }
 
 /// The pixel size and depth tolerance for `spacing` (both given in spacings); `None` when they
@@ -139,20 +178,20 @@ fn buffer_scale(pixel: f32, depth_tolerance: f32, spacing: f32) -> Option<(f32, 
     (pixel > 0.0 && tolerance > 0.0 && spacing.is_finite()).then_some((pixel, tolerance))
 }
 
-/// Sums `w (n . d)` and `w |n . d|` over `views` directions, with `weights(d)` the weight of
-/// every point seen from `d`: a few views at a time in parallel (bounded memory), summed per
-/// point in view order.
-fn summed_votes(normals: &[[f32; 3]], views: usize, weights: impl Fn([f32; 3]) -> Vec<f32> + Sync) -> VisibilityVotes {
+/// Sums `w (n . d)` and `|w| |n . d|` over `views` directions, with `weights(d)` the (signed)
+/// weight of every point seen from `d`: `at_once` views at a time in parallel (bounded
+/// memory), summed per point in view order.
+fn summed_votes(normals: &[[f32; 3]], views: usize, at_once: usize, weights: impl Fn([f32; 3]) -> Vec<f32> + Sync) -> VisibilityVotes {
     let n = normals.len();
     let mut vote = vec![0.0f32; n];
     let mut weight = vec![0.0f32; n];
-    for batch in sphere_directions(views).chunks(VIEWS_AT_ONCE) {
+    for batch in sphere_directions(views).chunks(at_once) {
         let per_view: Vec<Vec<f32>> = batch.par_iter().map(|d| weights(*d)).collect();
         for (d, w) in batch.iter().zip(&per_view) {
             for i in 0..n {
                 let c = dot(normals[i], *d);
                 vote[i] += w[i] * c;
-                weight[i] += w[i] * c.abs();
+                weight[i] += w[i].abs() * c.abs();
             }
         }
     }
@@ -203,51 +242,151 @@ impl ViewImage {
     }
 }
 
-/// Weight `exp(-(gap / tolerance)^2)` of every point seen from `d` through a depth buffer of
-/// discs (see [`splat_visibility_votes`]).
-fn splat_view_weights(points: &[[f32; 3]], normals: &[[f32; 3]], radii: &[f32], d: [f32; 3], pixel: f32, tolerance: f32, min_facing: f32) -> Vec<f32> {
-    let max_radius = radii.iter().copied().fold(0.0f32, f32::max);
-    let reach = (max_radius / pixel).ceil() as usize;
-    let image = ViewImage::new(points, d, pixel, reach + 1);
-    // each point's disc: its image-plane centre, depth and depth slope; the depth at
-    // image-plane position (a, b) is z + slope . ((a, b) - centre)
-    let discs: Vec<([f32; 2], f32, [f32; 2])> = points
-        .iter()
-        .zip(normals)
-        .map(|(&p, &n)| {
-            let (nu, nv, nd) = (dot(n, image.u), dot(n, image.v), dot(n, d));
-            let facing = if nd < 0.0 { nd.min(-min_facing) } else { nd.max(min_facing) };
-            ([dot(p, image.u), dot(p, image.v)], dot(p, d), [-nu / facing, -nv / facing])
-        })
-        .collect();
-    let depth_at = |(centre, z, slope): ([f32; 2], f32, [f32; 2]), at: [f32; 2]| z + slope[0] * (at[0] - centre[0]) + slope[1] * (at[1] - centre[1]);
-    let mut front = vec![f32::NEG_INFINITY; image.width * image.height];
-    for (i, &disc) in discs.iter().enumerate() {
-        let (col, row) = image.cell(points[i]);
-        let r = radii[i];
-        let cells = (r / image.pixel).ceil() as usize;
+/// The cloud drawn as discs in an orthographic view from `d` (see [`splat_visibility_votes`]):
+/// each point's disc as its image-plane centre, its depth and its depth slope, so that the
+/// disc's depth at image-plane position (a, b) is `z + slope . ((a, b) - centre)`.
+struct DiscImage<'a> {
+    image: ViewImage,
+    discs: Vec<([f32; 2], f32, [f32; 2])>,
+    radii: &'a [f32],
+}
+
+impl<'a> DiscImage<'a> {
+    fn new(points: &[[f32; 3]], normals: &[[f32; 3]], radii: &'a [f32], d: [f32; 3], pixel: f32, min_facing: f32) -> Self {
+        let max_radius = radii.iter().copied().fold(0.0f32, f32::max);
+        let reach = (max_radius / pixel).ceil() as usize;
+        let image = ViewImage::new(points, d, pixel, reach + 1);
+        let discs = points
+            .iter()
+            .zip(normals)
+            .map(|(&p, &n)| {
+                let (nu, nv, nd) = (dot(n, image.u), dot(n, image.v), dot(n, d));
+                let facing = if nd < 0.0 { nd.min(-min_facing) } else { nd.max(min_facing) };
+                ([dot(p, image.u), dot(p, image.v)], dot(p, d), [-nu / facing, -nv / facing])
+            })
+            .collect();
+        Self { image, discs, radii }
+    }
+
+    /// Depth of disc `i` at image-plane position `at`.
+    fn depth_at(&self, i: usize, at: [f32; 2]) -> f32 {
+        let (centre, z, slope) = self.discs[i];
+        z + slope[0] * (at[0] - centre[0]) + slope[1] * (at[1] - centre[1])
+    }
+
+    /// Calls `visit(pixel, depth)` for every pixel whose centre disc `i` (of `points[i]`)
+    /// covers, with the disc's depth there.
+    fn cover(&self, points: &[[f32; 3]], i: usize, mut visit: impl FnMut(usize, f32)) {
+        let (col, row) = self.image.cell(points[i]);
+        let (centre, r) = (self.discs[i].0, self.radii[i]);
+        let cells = (r / self.image.pixel).ceil() as usize;
         for c in col - cells..=col + cells {
             for w in row - cells..=row + cells {
-                let at = image.centre(c, w);
-                let (da, db) = (at[0] - disc.0[0], at[1] - disc.0[1]);
+                let at = self.image.centre(c, w);
+                let (da, db) = (at[0] - centre[0], at[1] - centre[1]);
                 if da * da + db * db <= r * r {
-                    let k = w * image.width + c;
-                    front[k] = front[k].max(depth_at(disc, at));
+                    visit(w * self.image.width + c, self.depth_at(i, at));
                 }
             }
         }
     }
-    discs
-        .iter()
-        .zip(points)
-        .map(|(&disc, &p)| {
-            let (col, row) = image.cell(p);
-            let at = image.centre(col, row);
-            // the point's own disc is drawn at its pixel's centre only when it covers it
-            let gap = (front[row * image.width + col] - depth_at(disc, at)).max(0.0) / tolerance;
-            (-gap * gap).exp()
-        })
-        .collect()
+
+    /// Pixel of `points[i]` and its own disc's depth at that pixel's centre.
+    fn own_depth(&self, points: &[[f32; 3]], i: usize) -> (usize, f32) {
+        let (col, row) = self.image.cell(points[i]);
+        (row * self.image.width + col, self.depth_at(i, self.image.centre(col, row)))
+    }
+
+    /// Whether disc `i` covers the centre of the pixel of `points[i]`.
+    fn covers_own_pixel(&self, points: &[[f32; 3]], i: usize) -> bool {
+        let (col, row) = self.image.cell(points[i]);
+        let at = self.image.centre(col, row);
+        let (da, db) = (at[0] - self.discs[i].0[0], at[1] - self.discs[i].0[1]);
+        da * da + db * db <= self.radii[i] * self.radii[i]
+    }
+
+    /// Weight `exp(-(gap / tolerance)^2)` of every point, its gap measured to the front disc
+    /// at the centre of its own pixel.
+    fn front_weights(&self, points: &[[f32; 3]], tolerance: f32) -> Vec<f32> {
+        let mut front = vec![f32::NEG_INFINITY; self.image.width * self.image.height];
+        for i in 0..points.len() {
+            self.cover(points, i, |k, depth| front[k] = front[k].max(depth));
+        }
+        (0..points.len())
+            .map(|i| {
+                // the point's own disc is drawn at its pixel's centre only when it covers it
+                let (k, depth) = self.own_depth(points, i);
+                let gap = (front[k] - depth).max(0.0) / tolerance;
+                (-gap * gap).exp()
+            })
+            .collect()
+    }
+
+    /// Signed weight `+-decay^k` of every point with `k` crossings in front of it in its own
+    /// pixel (see [`splat_parity_votes`]); 0 for a point whose disc does not cover its pixel's
+    /// centre or whose layer is a merged wall.
+    fn parity_weights(&self, points: &[[f32; 3]], normals: &[[f32; 3]], d: [f32; 3], tolerance: f32, decay: f32) -> Vec<f32> {
+        let pixels = self.image.width * self.image.height;
+        // every covered pixel's depths and facings, grouped by pixel (a counting sort)
+        let mut start = vec![0u32; pixels + 1];
+        for i in 0..points.len() {
+            self.cover(points, i, |k, _| start[k + 1] += 1);
+        }
+        for k in 0..pixels {
+            start[k + 1] += start[k];
+        }
+        let mut fill = start.clone();
+        let mut entries = vec![(0.0f32, 0i8); start[pixels] as usize];
+        for (i, &n) in normals.iter().enumerate() {
+            let c = dot(n, d);
+            let facing = if c > MERGED_MIN_FACING { 1 } else if c < -MERGED_MIN_FACING { -1 } else { 0 };
+            self.cover(points, i, |k, depth| {
+                entries[fill[k] as usize] = (depth, facing);
+                fill[k] += 1;
+            });
+        }
+        // per entry, front first in each pixel: the crossings in front of its layer, and
+        // whether its layer is a merged wall
+        let mut crossings = vec![0u16; entries.len()];
+        let mut merged = vec![false; entries.len()];
+        for k in 0..pixels {
+            let (lo, hi) = (start[k] as usize, start[k + 1] as usize);
+            entries[lo..hi].sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
+            let mut in_front = 0u16;
+            let mut first = lo;
+            while first < hi {
+                let mut end = first + 1;
+                while end < hi && entries[end - 1].0 - entries[end].0 <= tolerance {
+                    end += 1;
+                }
+                let count = |sign: i8| entries[first..end].iter().filter(|e| e.1 == sign).count();
+                let wall = count(1) >= MERGED_MIN_DISCS && count(-1) >= MERGED_MIN_DISCS;
+                crossings[first..end].fill(in_front);
+                merged[first..end].fill(wall);
+                in_front = in_front.saturating_add(if wall { 2 } else { 1 });
+                first = end;
+            }
+        }
+        (0..points.len())
+            .map(|i| {
+                let (k, own) = self.own_depth(points, i);
+                if !self.covers_own_pixel(points, i) {
+                    return 0.0;
+                }
+                let lo = start[k] as usize;
+                let e = lo + entries[lo..start[k + 1] as usize].partition_point(|&(depth, _)| depth > own);
+                if merged[e] {
+                    return 0.0;
+                }
+                let magnitude = decay.powi(i32::from(crossings[e]));
+                if crossings[e] % 2 == 0 {
+                    magnitude
+                } else {
+                    -magnitude
+                }
+            })
+            .collect()
+    }
 }
 
 /// Weight `exp(-(gap / tolerance)^2)` of every point seen from direction `d`, where `gap` is
@@ -426,11 +565,89 @@ mod tests {
         }
     }
 
+    /// A closed shell: the sphere of radius 0.4 (4,000 points, outward normals) around one of
+    /// radius 0.36 (3,240 points, about the same spacing) whose normals point to the centre,
+    /// out of the solid between the two; with `inner_wrong`, the inner sphere's point outward.
+    /// Also the outer sphere's spacing.
+    fn shell(inner_wrong: bool) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, f32) {
+        let (mut points, mut normals) = sphere(4000, 0.4);
+        let (inner, inner_n) = sphere(3240, 0.36);
+        points.extend(inner);
+        normals.extend(inner_n.iter().map(|n| if inner_wrong { *n } else { n.map(|c| -c) }));
+        let spacing = 0.4 * (4.0 * std::f32::consts::PI / 4000.0).sqrt();
+        (points, normals, spacing)
+    }
+
+    #[test]
+    fn parity_reaches_the_hidden_inner_wall_of_a_closed_shell() {
+        for inner_wrong in [false, true] {
+            let (points, normals, spacing) = shell(inner_wrong);
+            let radii = vec![1.5 * spacing; points.len()];
+            let parity = splat_parity_votes(&points, &normals, &radii, spacing, &SplatParams::default(), 0.8);
+            let front = splat_visibility_votes(&points, &normals, &radii, spacing, &SplatParams::default());
+            for i in 0..points.len() {
+                if i < 4000 {
+                    assert!(parity.ratio(i) > 0.6, "outer point {i}: {}", parity.ratio(i));
+                    continue;
+                }
+                // no view sees the inner sphere; the two layers in front of its far side and
+                // the one in front of its near side say which way it faces (views that graze
+                // a sphere merge two layers and miscount: a ratio of about 0.84)
+                assert!(front.weight[i] < 1e-3, "inner point {i} is hidden: {}", front.weight[i]);
+                assert!(parity.weight[i] > 4.0, "inner point {i}: weight {}", parity.weight[i]);
+                let sign = if inner_wrong { -1.0f32 } else { 1.0 };
+                assert!(parity.ratio(i) * sign > 0.6, "inner point {i} (wrong: {inner_wrong}): {}", parity.ratio(i));
+            }
+        }
+    }
+
+    #[test]
+    fn parity_votes_are_odd_in_the_normals_and_tell_a_thin_wall_s_sides_apart() {
+        // the plate one and a half spacings thick, its bottom side first with the top side's
+        // normals, then with its own
+        let (points, merged) = plate(0.015);
+        let radii = vec![0.015; points.len()];
+        let right: Vec<[f32; 3]> = merged.iter().enumerate().map(|(i, n)| if i % 2 == 1 { n.map(|c| -c) } else { *n }).collect();
+        let params = SplatParams::default();
+        let wrong = splat_parity_votes(&points, &merged, &radii, 0.01, &params, 0.8);
+        let good = splat_parity_votes(&points, &right, &radii, 0.01, &params, 0.8);
+        let inner = |i: usize| points[i][0].abs() < 0.25 && points[i][1].abs() < 0.25;
+        for i in (0..points.len()).filter(|&i| inner(i)) {
+            assert!(good.ratio(i) > 0.95, "point {i}: {}", good.ratio(i));
+            // the bottom's merged normal is its right one turned: the votes turn with it
+            if i % 2 == 1 {
+                assert!((wrong.vote[i] + good.vote[i]).abs() < 1e-4 && (wrong.weight[i] - good.weight[i]).abs() < 1e-4, "point {i}");
+            } else {
+                assert_eq!((wrong.vote[i], wrong.weight[i]), (good.vote[i], good.weight[i]), "the layers do not depend on the signs");
+            }
+        }
+    }
+
+    #[test]
+    fn a_wall_thinner_than_the_tolerance_counts_as_two_crossings() {
+        // a wall 0.2 spacings thick above one 1.5 spacings thick, both with their right
+        // normals: seen from above, the thin wall's sides merge into one layer of discs facing
+        // both ways, which must count twice for the thick wall's top to face the view (counted
+        // once, its worst point's ratio is 0.22)
+        let (thin, _) = plate(0.002);
+        let (thick, _) = plate(0.015);
+        let mut points: Vec<[f32; 3]> = thin.iter().map(|p| [p[0], p[1], p[2] + 0.1]).collect();
+        points.extend(thick.iter().map(|p| [p[0], p[1], p[2] - 0.1]));
+        let normals: Vec<[f32; 3]> = (0..points.len()).map(|i| if i % 2 == 0 { [0.0, 0.0, 1.0] } else { [0.0, 0.0, -1.0] }).collect();
+        let radii = vec![0.015; points.len()];
+        let votes = splat_parity_votes(&points, &normals, &radii, 0.01, &SplatParams::default(), 0.8);
+        let inner = |i: usize| points[i][0].abs() < 0.25 && points[i][1].abs() < 0.25;
+        for i in (thin.len()..points.len()).filter(|&i| inner(i)) {
+            assert!(votes.ratio(i) > 0.6, "thick wall's point {i}: {}", votes.ratio(i));
+        }
+    }
+
     #[test]
     fn no_spacing_means_no_evidence() {
         let (points, normals) = sphere(100, 0.4);
         let radii = vec![0.0; points.len()];
         assert_eq!(visibility_votes(&points, &normals, 0.0, &VisibilityParams::default()), VisibilityVotes::unseen(100));
         assert_eq!(splat_visibility_votes(&points, &normals, &radii, f32::NAN, &SplatParams::default()), VisibilityVotes::unseen(100));
+        assert_eq!(splat_parity_votes(&points, &normals, &radii, f32::NAN, &SplatParams::default(), 0.8), VisibilityVotes::unseen(100));
     }
 }
