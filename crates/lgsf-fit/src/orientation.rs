@@ -147,11 +147,11 @@ const STACKED_SHARE: f32 = 0.75;
 /// layer counted may be a miscount.
 const PARITY_LAYER_DECAY: f32 = 0.8;
 
-/// Share of the pooled parity evidence against a sign above which it is turned: at 0.2 the
-/// stress set's walls gain a little more, but the public shapes' thin folds, whose meshes
-/// touch and cross themselves (no closed surface to count crossings on), lose (BENCHMARKS.md,
-/// "Parity of the layers in front").
-const PARITY_FLIP_RATIO: f32 = 0.3;
+/// Share of the pooled parity evidence against a sign above which it is turned: at 0.2 or
+/// 0.3 the stress set's walls gain a little more, but the public shapes' thin folds, whose
+/// meshes touch and cross themselves (no closed surface to count crossings on), lose
+/// (BENCHMARKS.md, "Parity of the layers in front").
+const PARITY_FLIP_RATIO: f32 = 0.4;
 
 /// Nearest points (the point excluded) that a point's sign is set against by [`lone_sign_turns`].
 const LONE_NEIGHBOURS: usize = 16;
