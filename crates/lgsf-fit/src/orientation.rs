@@ -514,7 +514,7 @@ fn stacked_layer_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointI
     (0..points.len())
         .into_par_iter()
         .map(|i| {
-            let layer = row(i).take(LAYER_NEIGHBOURS).filter(|&j| dot(offset(points, i, j), normals[i]).abs() < SHEET_MAX_OFFSET * spacing && dot(normals[i], normals[j]) > SHEET_MIN_COSINE);
+            let layer = row(i).take(LAYER_NEIGHBOURS).filter(|&j| on_layer_of(points, normals, spacing, i, j));
             let (members, in_front) = layer.fold((1usize, usize::from(flagged[i])), |(m, f), j| (m + 1, f + usize::from(flagged[j])));
             members >= LAYER_MIN_POINTS && in_front as f32 > STACKED_SHARE * members as f32
         })
@@ -562,11 +562,18 @@ fn parity_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, v
         .into_par_iter()
         .map(|i| {
             let layer = neighbours[i * k..(i + 1) * k].iter().map(|&j| j as usize).filter(|&j| j != i).take(POOLED_NEIGHBOURS);
-            let on_layer = layer.filter(|&j| dot(offset(points, i, j), normals[i]).abs() < SHEET_MAX_OFFSET * spacing && dot(normals[i], normals[j]) > SHEET_MIN_COSINE);
+            let on_layer = layer.filter(|&j| on_layer_of(points, normals, spacing, i, j));
             let (vote, weight) = on_layer.fold((votes.vote[i], votes.weight[i]), |(v, w), j| (v + votes.vote[j], w + votes.weight[j]));
             weight >= MIN_FLIP_WEIGHT && vote < -PARITY_FLIP_RATIO * weight
         })
         .collect()
+}
+
+/// Whether `points[j]` lies on the layer of `points[i]` (`spacing` apart, unit `normals`):
+/// within `SHEET_MAX_OFFSET` spacings of its tangent plane and facing its way by
+/// `SHEET_MIN_COSINE`.
+fn on_layer_of(points: &[[f32; 3]], normals: &[[f32; 3]], spacing: f32, i: usize, j: usize) -> bool {
+    dot(offset(points, i, j), normals[i]).abs() < SHEET_MAX_OFFSET * spacing && dot(normals[i], normals[j]) > SHEET_MIN_COSINE
 }
 
 /// The vector from `points[i]` to `points[j]`.

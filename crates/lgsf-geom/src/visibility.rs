@@ -168,7 +168,7 @@ pub fn splat_parity_votes(points: &[[f32; 3]], normals: &[[f32; 3]], radii: &[f3
     let Some((pixel, tolerance)) = buffer_scale(params.pixel, params.depth_tolerance, spacing) else {
         return VisibilityVotes::unseen(n);
     };
-    summed_votes(normals, params.views, PARITY_VIEWS_AT_ONCE, |d| DiscImage::new(points, normals, radii, d, pixel, params.min_facing).parity_weights(points, normals, d, tolerance, layer_decay))
+    summed_votes(normals, params.views, PARITY_VIEWS_AT_ONCE, |d| DiscImage::new(points, normals, radii, d, pixel, params.min_facing).parity_weights(points, tolerance, layer_decay))
 }
 
 /// The pixel size and depth tolerance for `spacing` (both given in spacings); `None` when they
@@ -242,12 +242,21 @@ impl ViewImage {
     }
 }
 
-/// The cloud drawn as discs in an orthographic view from `d` (see [`splat_visibility_votes`]):
-/// each point's disc as its image-plane centre, its depth and its depth slope, so that the
-/// disc's depth at image-plane position (a, b) is `z + slope . ((a, b) - centre)`.
+/// One point's disc seen from a view: the disc's depth at image-plane position (a, b) is
+/// `depth + slope . ((a, b) - centre)`.
+#[derive(Clone, Copy)]
+struct Disc {
+    centre: [f32; 2],
+    depth: f32,
+    slope: [f32; 2],
+    /// `n . d` of the point's normal.
+    facing: f32,
+}
+
+/// The cloud drawn as discs in an orthographic view from `d` (see [`splat_visibility_votes`]).
 struct DiscImage<'a> {
     image: ViewImage,
-    discs: Vec<([f32; 2], f32, [f32; 2])>,
+    discs: Vec<Disc>,
     radii: &'a [f32],
 }
 
@@ -262,7 +271,7 @@ impl<'a> DiscImage<'a> {
             .map(|(&p, &n)| {
                 let (nu, nv, nd) = (dot(n, image.u), dot(n, image.v), dot(n, d));
                 let facing = if nd < 0.0 { nd.min(-min_facing) } else { nd.max(min_facing) };
-                ([dot(p, image.u), dot(p, image.v)], dot(p, d), [-nu / facing, -nv / facing])
+                Disc { centre: [dot(p, image.u), dot(p, image.v)], depth: dot(p, d), slope: [-nu / facing, -nv / facing], facing: nd }
             })
             .collect();
         Self { image, discs, radii }
@@ -270,15 +279,15 @@ impl<'a> DiscImage<'a> {
 
     /// Depth of disc `i` at image-plane position `at`.
     fn depth_at(&self, i: usize, at: [f32; 2]) -> f32 {
-        let (centre, z, slope) = self.discs[i];
-        z + slope[0] * (at[0] - centre[0]) + slope[1] * (at[1] - centre[1])
+        let Disc { centre, depth, slope, .. } = self.discs[i];
+        depth + slope[0] * (at[0] - centre[0]) + slope[1] * (at[1] - centre[1])
     }
 
     /// Calls `visit(pixel, depth)` for every pixel whose centre disc `i` (of `points[i]`)
     /// covers, with the disc's depth there.
     fn cover(&self, points: &[[f32; 3]], i: usize, mut visit: impl FnMut(usize, f32)) {
         let (col, row) = self.image.cell(points[i]);
-        let (centre, r) = (self.discs[i].0, self.radii[i]);
+        let (centre, r) = (self.discs[i].centre, self.radii[i]);
         let cells = (r / self.image.pixel).ceil() as usize;
         for c in col - cells..=col + cells {
             for w in row - cells..=row + cells {
@@ -301,7 +310,7 @@ impl<'a> DiscImage<'a> {
     fn covers_own_pixel(&self, points: &[[f32; 3]], i: usize) -> bool {
         let (col, row) = self.image.cell(points[i]);
         let at = self.image.centre(col, row);
-        let (da, db) = (at[0] - self.discs[i].0[0], at[1] - self.discs[i].0[1]);
+        let (da, db) = (at[0] - self.discs[i].centre[0], at[1] - self.discs[i].centre[1]);
         da * da + db * db <= self.radii[i] * self.radii[i]
     }
 
@@ -325,7 +334,7 @@ impl<'a> DiscImage<'a> {
     /// Signed weight `+-decay^k` of every point with `k` crossings in front of it in its own
     /// pixel (see [`splat_parity_votes`]); 0 for a point whose disc does not cover its pixel's
     /// centre or whose layer is a merged wall.
-    fn parity_weights(&self, points: &[[f32; 3]], normals: &[[f32; 3]], d: [f32; 3], tolerance: f32, decay: f32) -> Vec<f32> {
+    fn parity_weights(&self, points: &[[f32; 3]], tolerance: f32, decay: f32) -> Vec<f32> {
         let pixels = self.image.width * self.image.height;
         // every covered pixel's depths and facings, grouped by pixel (a counting sort)
         let mut start = vec![0u32; pixels + 1];
@@ -337,8 +346,8 @@ impl<'a> DiscImage<'a> {
         }
         let mut fill = start.clone();
         let mut entries = vec![(0.0f32, 0i8); start[pixels] as usize];
-        for (i, &n) in normals.iter().enumerate() {
-            let c = dot(n, d);
+        for i in 0..points.len() {
+            let c = self.discs[i].facing;
             let facing = if c > MERGED_MIN_FACING { 1 } else if c < -MERGED_MIN_FACING { -1 } else { 0 };
             self.cover(points, i, |k, depth| {
                 entries[fill[k] as usize] = (depth, facing);
