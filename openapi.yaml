@@ -254,8 +254,10 @@ paths:
         turned because they pointed into a layer just in front of them that faces their
         way), parity_turns (normals turned because the parity of the cloud's layers in
         front of them, seen from many directions, said they faced the wrong way),
-        lone_point_turns (normals turned last because nearly all of their nearest
-        points, trusted by the views, faced the other way), steps_run
+        lone_point_turns (normals turned because nearly all of their nearest
+        points, trusted by the views, faced the other way), weak_field_turns (normals
+        turned last where the field's gradient is weak, to the sign of their layer grown
+        out from where it is strong), steps_run
         (training steps of all rounds together), stop_reason (max_iter, converged or
         time_budget, for the field's training) and rounds (each round's steps_run, max_iter,
         stop_reason and convergence checks). field.safetensors is the fitted field (float32

@@ -11,7 +11,7 @@ const MAX_DENOISE_ROUNDS: usize = 10;
 const MAX_TIME_BUDGET_S: f64 = 30.0 * 86_400.0;
 
 /// The fields the noisy profile replaces, with their `noisy_*` counterparts.
-const NOISY_COUNTERPARTS: [(&str, &str); 14] = [
+const NOISY_COUNTERPARTS: [(&str, &str); 15] = [
     ("max_iter", "noisy_max_iter"),
     ("knn_k", "noisy_knn_k"),
     ("kappa", "noisy_kappa"),
@@ -24,6 +24,7 @@ const NOISY_COUNTERPARTS: [(&str, &str); 14] = [
     ("orient_stacked_layers", "noisy_orient_stacked_layers"),
     ("orient_by_parity", "noisy_orient_by_parity"),
     ("orient_lone_points", "noisy_orient_lone_points"),
+    ("orient_weak_field", "noisy_orient_weak_field"),
     ("local_fit", "noisy_local_fit"),
     ("jet_directions", "noisy_jet_directions"),
 ];
@@ -245,6 +246,8 @@ pub struct FitConfig {
     pub noisy_orient_lone_points: bool,
     /// `orient_by_parity` for a noisy cloud.
     pub noisy_orient_by_parity: bool,
+    /// `orient_weak_field` for a noisy cloud.
+    pub noisy_orient_weak_field: bool,
     /// Refits on the denoised cloud after the first projection (at most 10).
     pub denoise_rounds: usize,
     /// Flip the normals whose sign the cloud's visibility contradicts: each point is looked
@@ -336,6 +339,12 @@ pub struct FitConfig {
     /// turned, where a thin wall's far side would lie behind it (BENCHMARKS.md, "Lone signs").
     /// Off for noisy clouds in every preset (`noisy_orient_lone_points`).
     pub orient_lone_points: bool,
+    /// After those (when the visibility check flips), the points where the field is weak
+    /// (`|grad f|` under 0.3 of a signed distance's, as between the close sides of a thin part
+    /// it flattened) take the sign of their layer, grown out from the points where it is
+    /// strong (BENCHMARKS.md, "Signs where the field is weak"). Off for noisy clouds in every
+    /// preset (`noisy_orient_weak_field`): not measured there.
+    pub orient_weak_field: bool,
     /// Where the scanner stood, in the input's coordinates: every normal is turned to face
     /// it (`n . (viewpoint - p) >= 0`) instead of taking the visibility check's sign. For a
     /// single capture, an open surface whose sides the field alone cannot tell.
@@ -446,6 +455,8 @@ impl FitConfig {
             noisy_orient_by_parity: false,
             orient_lone_points: false,
             noisy_orient_lone_points: false,
+            orient_weak_field: false,
+            noisy_orient_weak_field: false,
             viewpoint: None,
             orient_to_sensors: false,
             orientation_views: 64,
@@ -510,6 +521,9 @@ impl FitConfig {
             // Then a point whose trusted neighbours nearly all face the other way about its own
             // tangent plane takes their sign (BENCHMARKS.md, "Lone signs").
             orient_lone_points: true,
+            // Last the points where the field is weak take their layer's sign, grown out from
+            // where it is strong (BENCHMARKS.md, "Signs where the field is weak").
+            orient_weak_field: true,
             noisy_orient_by_visibility: true,
             noisy_orientation_evidence: SignEvidence::Sides,
             noisy_orientation_threshold: 0.3,
@@ -591,7 +605,7 @@ impl FitConfig {
     /// scales the preset's warm-up by the same factor. A field the noisy profile replaces
     /// (`max_iter`, `knn_k`, `kappa`, `theta_deg`, `denoise_rounds`, `orient_by_visibility`,
     /// `orientation_evidence`, `orientation_threshold`, `orient_globally`, `orient_stacked_layers`,
-    /// `orient_by_parity`, `orient_lone_points`, `local_fit`, `jet_directions`), given without its `noisy_*` counterpart, sets both: an explicit
+    /// `orient_by_parity`, `orient_lone_points`, `orient_weak_field`, `local_fit`, `jet_directions`), given without its `noisy_*` counterpart, sets both: an explicit
     /// value is meant for every cloud.
     pub fn from_params(params: &serde_json::Value) -> Result<Self, ConfigError> {
         let obj = match params {
@@ -760,6 +774,7 @@ impl FitConfig {
             orient_stacked_layers: self.noisy_orient_stacked_layers,
             orient_by_parity: self.noisy_orient_by_parity,
             orient_lone_points: self.noisy_orient_lone_points,
+            orient_weak_field: self.noisy_orient_weak_field,
             jet_directions: self.noisy_jet_directions,
             ..self.clone()
         }
@@ -1005,15 +1020,16 @@ mod tests {
             assert!(c.orient_stacked_layers && !noisy.orient_stacked_layers, "noise puts points in front of each other");
             assert!(c.orient_lone_points && !noisy.orient_lone_points);
             assert!(c.orient_by_parity && !noisy.orient_by_parity, "a noisy cloud's discs do not lie on its surface");
+            assert!(c.orient_weak_field && !noisy.orient_weak_field);
             assert_eq!(c.stacked_layer_field_share, if preset == Preset::Fast { 0.5 } else { 0.3 });
         }
         for share in [-0.1, 1.5, f64::NAN] {
             assert!(FitConfig { stacked_layer_field_share: share, ..FitConfig::default() }.validate().is_err(), "{share}");
         }
-        assert!(!FitConfig::paper().orient_stacked_layers && !FitConfig::paper().orient_lone_points && !FitConfig::paper().orient_by_parity);
-        let on = FitConfig::from_params(&serde_json::json!({"orient_stacked_layers": true, "orient_lone_points": true, "orient_by_parity": true})).unwrap();
+        assert!(!FitConfig::paper().orient_stacked_layers && !FitConfig::paper().orient_lone_points && !FitConfig::paper().orient_by_parity && !FitConfig::paper().orient_weak_field);
+        let on = FitConfig::from_params(&serde_json::json!({"orient_stacked_layers": true, "orient_lone_points": true, "orient_by_parity": true, "orient_weak_field": true})).unwrap();
         let noisy = on.adapted_to_noise(1.0);
-        assert!(noisy.orient_stacked_layers && noisy.orient_lone_points && noisy.orient_by_parity, "an explicit value reaches noisy clouds");
+        assert!(noisy.orient_stacked_layers && noisy.orient_lone_points && noisy.orient_by_parity && noisy.orient_weak_field, "an explicit value reaches noisy clouds");
         let paper = FitConfig::paper();
         assert!(!paper.local_fit && !paper.adapted_to_noise(1.0).local_fit, "the paper's method is unchanged");
         let c = FitConfig::from_params(&serde_json::json!({"orientation_evidence": "neighbours", "local_fit": true})).unwrap();

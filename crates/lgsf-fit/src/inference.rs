@@ -8,11 +8,13 @@ use rayon::prelude::*;
 /// Rows per evaluation chunk.
 pub(crate) const EVAL_CHUNK: usize = 4096;
 
-/// The field at a set of points: f, the unit gradient n (pointing inward, to f > 0) and the
-/// path-averaged normal nbar = normalize(n(x) + n(x - f(x) n(x))).
+/// The field at a set of points: f, the length of its gradient and the path-averaged normal
+/// nbar = normalize(n(x) + n(x - f(x) n(x))) (n the unit gradient, pointing inward, to f > 0).
 pub(crate) struct FieldSample {
     /// f per point.
     pub f: Vec<f32>,
+    /// |grad f| per point (1 for a signed distance).
+    pub gradient_norm: Vec<f32>,
     /// nbar per point (inward).
     pub nbar: Vec<V3>,
 }
@@ -39,7 +41,8 @@ pub(crate) fn sample_field(net: &Mlp, ws: &mut Workspace, points: &[[f32; 3]]) -
             normalize([na[0] + nb[0], na[1] + nb[1], na[2] + nb[2]])
         })
         .collect();
-    FieldSample { f, nbar }
+    let gradient_norm = g.iter().map(|v| v.iter().map(|c| c * c).sum::<f32>().sqrt()).collect();
+    FieldSample { f, gradient_norm, nbar }
 }
 
 /// Parameters of Eq. 12.
@@ -123,8 +126,8 @@ mod tests {
         let t = 10f64.to_radians();
         let support_points = vec![[0.0f32, 0.0, 0.0], [0.1, 0.0, 0.0], [0.0, 0.2, 0.0]];
         let index = PointIndex::new(&support_points);
-        let support = FieldSample { f: vec![0.0; 3], nbar: vec![[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [t.sin(), 0.0, t.cos()]] };
-        let own = FieldSample { f: vec![0.0], nbar: vec![[0.0, 0.0, 1.0]] };
+        let support = FieldSample { f: vec![0.0; 3], gradient_norm: vec![1.0; 3], nbar: vec![[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [t.sin(), 0.0, t.cos()]] };
+        let own = FieldSample { f: vec![0.0], gradient_norm: vec![1.0], nbar: vec![[0.0, 0.0, 1.0]] };
         let theta = std::f64::consts::PI / 12.0;
         let out = aggregate_normals(&[[0.0, 0.0, 0.0]], &own, &support_points, &index, &support, Aggregation { kappa: 2, theta });
         // by hand: own + exp(-0.1) z + exp(-0.2 - ((1 - cos 10)/(1 - cos 15))^2) (sin 10, 0, cos 10)

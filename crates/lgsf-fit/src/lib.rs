@@ -127,10 +127,14 @@ pub struct FitSummary {
     /// from many directions, said they faced the wrong way (`FitConfig::orient_by_parity`);
     /// not in `orientation_flipped`.
     pub parity_turns: usize,
-    /// Normals turned last because nearly all of their nearest points, about their tangent
+    /// Normals turned then because nearly all of their nearest points, about their tangent
     /// plane and trusted by the views, faced the other way (`FitConfig::orient_lone_points`);
     /// not in `orientation_flipped`.
     pub lone_point_turns: usize,
+    /// Normals turned last where the field is weak (its gradient far below a signed
+    /// distance's) because their layer, grown out from where it is strong, faces the other
+    /// way (`FitConfig::orient_weak_field`); not in `orientation_flipped`.
+    pub weak_field_turns: usize,
     /// Training steps run, all rounds together (the field and every denoising refit).
     pub steps_run: usize,
     /// Why the field's training (the first round) ended.

@@ -48,8 +48,13 @@
 //! each point's own layer, it turns the walls the field signed wrong and the views cannot
 //! reach ([`parity_turns`], after the stacked layers, for clean and low-noise clouds).
 //!
-//! Last, a point that stands alone against a neighbourhood facing the other way, in its own
+//! Then a point that stands alone against a neighbourhood facing the other way, in its own
 //! tangent plane and trusted by the views, takes its neighbours' sign ([`lone_sign_turns`]).
+//!
+//! Last, where the field is weak (its gradient far below a signed distance's, as where it
+//! flattened between the close sides of a thin part) its sign says little, and the points
+//! there take the sign of their layer, grown out from where the field is strong
+//! ([`weak_field_turns`]).
 
 use lgsf_geom::{splat_parity_votes, splat_visibility_votes, visibility_votes, LocalPlane, PointIndex, SplatParams, VisibilityParams, VisibilityVotes};
 use rayon::prelude::*;
@@ -169,6 +174,24 @@ const LONE_TIERS: [(usize, f32); 2] = [(13, 0.35), (15, 1.5)];
 /// better than the point).
 const LONE_MIN_TRUST: f32 = 0.65;
 
+/// `|grad f|` (in the fit's normalized frame, where a signed distance has 1) below which the
+/// field is weak at a point: flattened between the close sides of a thin part, its sign
+/// there says little (BENCHMARKS.md, "Signs where the field is weak").
+const WEAK_FIELD_GRADIENT: f32 = 0.3;
+
+/// Nearest points (the point excluded) among which a weak point's layer mates are found.
+const WEAK_NEIGHBOURS: usize = 16;
+
+/// Largest distance, in point spacings, of a weak point's layer mate from its tangent plane:
+/// tighter than a sheet's half spacing, since the mates' facing is not asked (it is what is
+/// decided), and a second layer facing the other way half a spacing off would be a mate.
+const WEAK_MAX_OFFSET: f32 = 0.25;
+
+/// Fewest agreeing decided mates, and the least share of the decided mates that agree, for a
+/// weak point to take their sign.
+const WEAK_MIN_VOTES: i32 = 2;
+const WEAK_AGREEMENT: f32 = 0.8;
+
 /// Pooled evidence at which the confidence is halfway between "no evidence" (0.5) and the
 /// share of agreeing evidence: about one view's worth for each pooled neighbour.
 const EVIDENCE_SCALE: f32 = POOLED_NEIGHBOURS as f32;
@@ -198,9 +221,6 @@ pub(crate) struct OrientationCheck {
     /// Normals that were flipped in the end (when `inverted`, all of them but those the
     /// per-point check flipped back).
     pub flipped: usize,
-    /// The median point spacing the check measured its views with (the distance to the
-    /// `SPACING_NEIGHBOUR`-th neighbour); `None` where the signs faced known viewpoints.
-    pub spacing: Option<f32>,
 }
 
 /// What the check knows of the points besides their positions and normals.
@@ -225,7 +245,7 @@ pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], i
             (visibility_votes(points, normals, spacing, &VisibilityParams { views: params.views, ..VisibilityParams::default() }), spacing)
         }
         SignEvidence::Sheets => {
-            let (radii, spacing) = disc_radii(points, index);
+            let (radii, spacing) = disc_radii(&index.kth_neighbor_distances(points, SPACING_NEIGHBOUR));
             (splat_visibility_votes(points, normals, &radii, spacing, &SplatParams { views: params.views, ..SplatParams::default() }), spacing)
         }
     };
@@ -266,7 +286,7 @@ pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], i
         })
         .collect();
     let flipped = if inverted { n - point_flips } else { point_flips };
-    OrientationCheck { confidence, inverted, flipped, spacing: Some(spacing) }
+    OrientationCheck { confidence, inverted, flipped }
 }
 
 /// `flips` with every point the views leave undecided (pooled weight below
@@ -411,12 +431,11 @@ fn sheets(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, spacing
         .collect()
 }
 
-/// The disc radius of each of `points` (`DISC_RADIUS` times its distance to its
-/// `SPACING_NEIGHBOUR`-th neighbour, within `DISC_RADIUS_RANGE`) and the median of those
-/// distances over at most `SPACING_SAMPLES` evenly strided points, the spacing.
-fn disc_radii(points: &[[f32; 3]], index: &PointIndex) -> (Vec<f32>, f32) {
-    let stride = (points.len() / SPACING_SAMPLES).max(1);
-    let distances = index.kth_neighbor_distances(points, SPACING_NEIGHBOUR);
+/// The disc radius of each point from its `distances` to its `SPACING_NEIGHBOUR`-th neighbour
+/// (`DISC_RADIUS` times it, within `DISC_RADIUS_RANGE`) and the median of those distances over
+/// at most `SPACING_SAMPLES` evenly strided points, the spacing.
+fn disc_radii(distances: &[f32]) -> (Vec<f32>, f32) {
+    let stride = (distances.len() / SPACING_SAMPLES).max(1);
     let spacing = median(&mut distances.iter().step_by(stride).copied().collect::<Vec<_>>());
     let (lo, hi) = (DISC_RADIUS_RANGE.0 * spacing, DISC_RADIUS_RANGE.1 * spacing);
     (distances.iter().map(|d| (DISC_RADIUS * d).clamp(lo, hi)).collect(), spacing)
@@ -427,6 +446,54 @@ fn disc_radii(points: &[[f32; 3]], index: &PointIndex) -> (Vec<f32>, f32) {
 fn median_spacing(points: &[[f32; 3]], index: &PointIndex) -> f32 {
     let sample: Vec<[f32; 3]> = points.iter().step_by((points.len() / SPACING_SAMPLES).max(1)).copied().collect();
     median(&mut index.kth_neighbor_distances(&sample, SPACING_NEIGHBOUR))
+}
+
+/// Each point's nearest points, its disc radius and the median spacing, found once for the
+/// final sign rules ([`turn_stacked_layers`], [`turn_by_parity`], [`turn_lone_signs`],
+/// [`turn_weak_field_signs`]), which all look at the same neighbourhoods.
+pub(crate) struct Neighbourhoods {
+    /// Points per row.
+    k: usize,
+    /// Row-major, each point's `k` nearest points, nearest first, the point itself among them.
+    rows: Vec<u32>,
+    /// Each point's disc radius ([`disc_radii`]).
+    radii: Vec<f32>,
+    /// The median distance to the `SPACING_NEIGHBOUR`-th neighbour ([`disc_radii`]).
+    spacing: f32,
+}
+
+impl Neighbourhoods {
+    /// Nearest points (the point included) that every rule's neighbourhood fits in.
+    const K: usize = 1 + max_of(&[STACK_NEIGHBOURS, LAYER_NEIGHBOURS, POOLED_NEIGHBOURS, LONE_NEIGHBOURS, WEAK_NEIGHBOURS]);
+
+    /// The neighbourhoods of `points` (`index` indexes exactly these points).
+    pub(crate) fn new(points: &[[f32; 3]], index: &PointIndex) -> Self {
+        let k = Self::K.min(points.len());
+        let found: Vec<Vec<(u32, f32)>> = points.par_iter().map(|p| index.nearest(*p, k)).collect();
+        // the point itself is the nearest at distance 0, so the SPACING_NEIGHBOUR-th neighbour
+        // is the next one in line (as `PointIndex::kth_neighbor_distances` counts)
+        let distances: Vec<f32> = found.iter().map(|row| row.get(SPACING_NEIGHBOUR.min(row.len().saturating_sub(1))).map_or(0.0, |n| n.1)).collect();
+        let (radii, spacing) = disc_radii(&distances);
+        Self { k, rows: found.into_iter().flatten().map(|n| n.0).collect(), radii, spacing }
+    }
+
+    /// The nearest points of point `i`, nearest first, `i` itself left out.
+    fn of(&self, i: usize) -> impl Iterator<Item = usize> + '_ {
+        self.rows[i * self.k..(i + 1) * self.k].iter().map(|&j| j as usize).filter(move |&j| j != i)
+    }
+}
+
+/// The largest of `values` (0 when empty), for constants.
+const fn max_of(values: &[usize]) -> usize {
+    let mut largest = 0;
+    let mut i = 0;
+    while i < values.len() {
+        if values[i] > largest {
+            largest = values[i];
+        }
+        i += 1;
+    }
+    largest
 }
 
 /// The field's values at the points, and the share of two stacked points' distance along
@@ -440,30 +507,39 @@ pub(crate) struct FieldCrossings<'a> {
     pub max_share: f32,
 }
 
-/// Turns the outward unit `normals` of `points` (`spacing` apart, `field` the field's values
-/// at them) that point into another layer facing their way just in front of them
-/// ([`stacked_layer_turns`]), each point's `confidence` with its sign; returns how many were
-/// turned. Run after the directions are final, whose sharper agreement across a layer finds
-/// more of them.
-pub(crate) fn turn_stacked_layers(points: &[[f32; 3]], normals: &mut [[f32; 3]], index: &PointIndex, spacing: f32, field: FieldCrossings<'_>, confidence: &mut [f32]) -> usize {
-    let turns = stacked_layer_turns(points, normals, index, spacing, field);
+/// Turns the outward unit `normals` of `points` (`near` their neighbourhoods, `field` the
+/// field's values at them) that point into another layer facing their way just in front of
+/// them ([`stacked_layer_turns`]), each point's `confidence` with its sign; returns how many
+/// were turned. Run after the directions are final, whose sharper agreement across a layer
+/// finds more of them.
+pub(crate) fn turn_stacked_layers(points: &[[f32; 3]], normals: &mut [[f32; 3]], near: &Neighbourhoods, field: FieldCrossings<'_>, confidence: &mut [f32]) -> usize {
+    let turns = stacked_layer_turns(points, normals, near, field);
     turn_where(normals, confidence, &turns)
 }
 
-/// Turns the outward unit `normals` of `points` whose layer's parity votes contradict them
-/// ([`parity_turns`]), each point's `confidence` with its sign; returns how many were turned.
-/// Run after the directions are final: the votes are counted on discs in the normals'
-/// tangent planes.
-pub(crate) fn turn_by_parity(points: &[[f32; 3]], normals: &mut [[f32; 3]], index: &PointIndex, views: usize, confidence: &mut [f32]) -> usize {
-    let turns = parity_turns(points, normals, index, views);
+/// Turns the outward unit `normals` of `points` (`near` their neighbourhoods) whose layer's
+/// parity votes contradict them ([`parity_turns`]), each point's `confidence` with its sign;
+/// returns how many were turned. Run after the directions are final: the votes are counted on
+/// discs in the normals' tangent planes.
+pub(crate) fn turn_by_parity(points: &[[f32; 3]], normals: &mut [[f32; 3]], near: &Neighbourhoods, views: usize, confidence: &mut [f32]) -> usize {
+    let turns = parity_turns(points, normals, near, views);
     turn_where(normals, confidence, &turns)
 }
 
-/// Turns the outward unit `normals` of `points` (`spacing` apart) whose sign stands alone
-/// against their neighbourhood ([`lone_sign_turns`]), each point's `confidence` with its sign;
-/// returns how many were turned.
-pub(crate) fn turn_lone_signs(points: &[[f32; 3]], normals: &mut [[f32; 3]], index: &PointIndex, spacing: f32, confidence: &mut [f32]) -> usize {
-    let turns = lone_sign_turns(points, normals, index, spacing, confidence);
+/// Turns the outward unit `normals` of `points` (`near` their neighbourhoods) whose sign
+/// stands alone against their neighbourhood ([`lone_sign_turns`]), each point's `confidence`
+/// with its sign; returns how many were turned.
+pub(crate) fn turn_lone_signs(points: &[[f32; 3]], normals: &mut [[f32; 3]], near: &Neighbourhoods, confidence: &mut [f32]) -> usize {
+    let turns = lone_sign_turns(points, normals, near, confidence);
+    turn_where(normals, confidence, &turns)
+}
+
+/// Turns the outward unit `normals` of `points` (`near` their neighbourhoods) where the field
+/// is weak (`gradient_norms`, its `|grad f|` at them) and their layer, grown out from where it
+/// is not, says so ([`weak_field_turns`]), each point's `confidence` with its sign; returns how
+/// many were turned.
+pub(crate) fn turn_weak_field_signs(points: &[[f32; 3]], normals: &mut [[f32; 3]], near: &Neighbourhoods, gradient_norms: &[f32], confidence: &mut [f32]) -> usize {
+    let turns = weak_field_turns(points, normals, near, gradient_norms);
     turn_where(normals, confidence, &turns)
 }
 
@@ -479,8 +555,8 @@ fn turn_where(normals: &mut [[f32; 3]], confidence: &mut [f32], turns: &[bool]) 
     turned
 }
 
-/// Which of the outward unit `normals` of `points` (`spacing` apart, `field` the field's
-/// values at them) to turn because they point into another layer that faces their way. A
+/// Which of the outward unit `normals` of `points` (`near` their neighbourhoods, `field` the
+/// field's values at them) to turn because they point into another layer that faces their way. A
 /// point is flagged when one of its `STACK_NEIGHBOURS` nearest lies more than
 /// `STACK_MIN_OFFSET` spacings in front of it along its normal, within `STACK_MAX_SLANT` of
 /// the normal line, with a normal that agrees with its own (`SHEET_MIN_COSINE`), and the two
@@ -493,14 +569,12 @@ fn turn_where(normals: &mut [[f32; 3]], confidence: &mut [f32], turns: &[bool]) 
 /// where a field merged a wall's sides. Where they enclose a gap the rule would turn the
 /// right one; but a field that fills a gap gets both of its sides wrong, and each then
 /// points into the far side of its own wall.
-fn stacked_layer_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, spacing: f32, field: FieldCrossings<'_>) -> Vec<bool> {
-    let k = LAYER_NEIGHBOURS.max(STACK_NEIGHBOURS) + 1;
-    let neighbours = index.nearest_batch(points, k);
-    let row = |i: usize| neighbours[i * k..(i + 1) * k].iter().map(|&j| j as usize).filter(move |&j| j != i);
+fn stacked_layer_turns(points: &[[f32; 3]], normals: &[[f32; 3]], near: &Neighbourhoods, field: FieldCrossings<'_>) -> Vec<bool> {
+    let spacing = near.spacing;
     let flagged: Vec<bool> = (0..points.len())
         .into_par_iter()
         .map(|i| {
-            row(i).take(STACK_NEIGHBOURS).any(|j| {
+            near.of(i).take(STACK_NEIGHBOURS).any(|j| {
                 let d = offset(points, i, j);
                 let along = dot(d, normals[i]);
                 let across = (dot(d, d) - along * along).max(0.0).sqrt();
@@ -514,26 +588,25 @@ fn stacked_layer_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointI
     (0..points.len())
         .into_par_iter()
         .map(|i| {
-            let layer = row(i).take(LAYER_NEIGHBOURS).filter(|&j| on_layer_of(points, normals, spacing, i, j));
+            let layer = near.of(i).take(LAYER_NEIGHBOURS).filter(|&j| on_layer_of(points, normals, spacing, i, j));
             let (members, in_front) = layer.fold((1usize, usize::from(flagged[i])), |(m, f), j| (m + 1, f + usize::from(flagged[j])));
             members >= LAYER_MIN_POINTS && in_front as f32 > STACKED_SHARE * members as f32
         })
         .collect()
 }
 
-/// Which of the outward unit `normals` of `points` (`spacing` apart, `confidence` in their
-/// signs) stand alone against their neighbourhood: enough of a point's `LONE_NEIGHBOURS`
+/// Which of the outward unit `normals` of `points` (`near` their neighbourhoods, `confidence`
+/// in their signs) stand alone against their neighbourhood: enough of a point's `LONE_NEIGHBOURS`
 /// nearest face away from it with their median close enough behind it along its normal (one
 /// of `LONE_TIERS`: about its own tangent plane, not a thin wall's far side), and the views
 /// back them (their mean confidence above `LONE_MIN_TRUST`). Such points are left over in
 /// rough places of a dense scan and on the edges of regions the checks turned.
-fn lone_sign_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, spacing: f32, confidence: &[f32]) -> Vec<bool> {
-    let k = LONE_NEIGHBOURS + 1;
-    let neighbours = index.nearest_batch(points, k);
+fn lone_sign_turns(points: &[[f32; 3]], normals: &[[f32; 3]], near: &Neighbourhoods, confidence: &[f32]) -> Vec<bool> {
+    let spacing = near.spacing;
     (0..points.len())
         .into_par_iter()
         .map(|i| {
-            let opposite = neighbours[i * k..(i + 1) * k].iter().map(|&j| j as usize).filter(|&j| j != i).take(LONE_NEIGHBOURS).filter(|&j| dot(normals[i], normals[j]) < 0.0);
+            let opposite = near.of(i).take(LONE_NEIGHBOURS).filter(|&j| dot(normals[i], normals[j]) < 0.0);
             let (mut along, trust): (Vec<f32>, f32) = opposite.fold((Vec::with_capacity(LONE_NEIGHBOURS), 0.0), |(mut along, trust), j| {
                 along.push(dot(offset(points, i, j), normals[i]));
                 (along, trust + confidence[j])
@@ -545,28 +618,101 @@ fn lone_sign_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex
         .collect()
 }
 
-/// Which of the outward unit `normals` of `points` to turn because the parity of the layers
-/// in front of them, seen from `views` directions ([`splat_parity_votes`]), says they face
-/// the wrong way: the votes of each point and of the points of its layer among its
+/// Which of the outward unit `normals` of `points` (`near` their neighbourhoods) to turn
+/// because the parity of the layers in front of them, seen from `views` directions
+/// ([`splat_parity_votes`]), says they face the wrong way: the votes of each point and of the points of its layer among its
 /// `POOLED_NEIGHBOURS` nearest (within `SHEET_MAX_OFFSET` spacings of its tangent plane and
 /// facing its way by `SHEET_MIN_COSINE`), pooled, below `-PARITY_FLIP_RATIO` of their weight
 /// with a weight of at least `MIN_FLIP_WEIGHT`. Pooling over the layer keeps a thin wall's two
 /// sides apart, where pooling over every neighbour would mix their votes.
-fn parity_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, views: usize) -> Vec<bool> {
-    let (radii, spacing) = disc_radii(points, index);
+fn parity_turns(points: &[[f32; 3]], normals: &[[f32; 3]], near: &Neighbourhoods, views: usize) -> Vec<bool> {
+    let spacing = near.spacing;
     let params = SplatParams { views, ..SplatParams::default() };
-    let votes = splat_parity_votes(points, normals, &radii, spacing, &params, PARITY_LAYER_DECAY);
-    let k = POOLED_NEIGHBOURS + 1;
-    let neighbours = index.nearest_batch(points, k);
+    let votes = splat_parity_votes(points, normals, &near.radii, spacing, &params, PARITY_LAYER_DECAY);
     (0..points.len())
         .into_par_iter()
         .map(|i| {
-            let layer = neighbours[i * k..(i + 1) * k].iter().map(|&j| j as usize).filter(|&j| j != i).take(POOLED_NEIGHBOURS);
+            let layer = near.of(i).take(POOLED_NEIGHBOURS);
             let on_layer = layer.filter(|&j| on_layer_of(points, normals, spacing, i, j));
             let (vote, weight) = on_layer.fold((votes.vote[i], votes.weight[i]), |(v, w), j| (v + votes.vote[j], w + votes.weight[j]));
             weight >= MIN_FLIP_WEIGHT && vote < -PARITY_FLIP_RATIO * weight
         })
         .collect()
+}
+
+/// Which of the outward unit `normals` of `points` (`near` their neighbourhoods) to turn
+/// because the field is weak at them (`gradient_norms` below `WEAK_FIELD_GRADIENT`) and their
+/// layer says otherwise. The signs of the points where the field is strong are kept and grown
+/// into the weak ones, in rounds: a weak point takes the sign of its mates (of its
+/// `WEAK_NEIGHBOURS` nearest, those within `WEAK_MAX_OFFSET` spacings of its tangent plane
+/// whose line agrees with its own by `SHEET_MIN_COSINE`, either way) that are decided, each in
+/// the point's frame, when at least `WEAK_MIN_VOTES` more agree than disagree and that is
+/// `WEAK_AGREEMENT` of them; decided, it counts for its own weak mates in the next round.
+/// Each round decides from the previous rounds' decisions only, so the result does not depend
+/// on the order of the points. Weak points no strong region reaches keep their signs.
+fn weak_field_turns(points: &[[f32; 3]], normals: &[[f32; 3]], near: &Neighbourhoods, gradient_norms: &[f32]) -> Vec<bool> {
+    let n = points.len();
+    let weak: Vec<bool> = gradient_norms.iter().map(|&g| g < WEAK_FIELD_GRADIENT).collect();
+    // each weak point's mates and whether they face its way
+    let mates: Vec<Vec<(u32, bool)>> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            if !weak[i] {
+                return Vec::new();
+            }
+            near.of(i)
+                .take(WEAK_NEIGHBOURS)
+                .filter_map(|j| {
+                    let cosine = dot(normals[i], normals[j]);
+                    let in_plane = dot(offset(points, i, j), normals[i]).abs() < WEAK_MAX_OFFSET * near.spacing;
+                    (in_plane && cosine.abs() > SHEET_MIN_COSINE).then_some((j as u32, cosine > 0.0))
+                })
+                .collect()
+        })
+        .collect();
+    // the weak points each point is a mate of, to revisit when it is decided
+    let mut mate_of: Vec<Vec<u32>> = vec![Vec::new(); n];
+    for (i, row) in mates.iter().enumerate() {
+        for &(j, _) in row {
+            mate_of[j as usize].push(i as u32);
+        }
+    }
+    // +1: keeps its sign, -1: turned, 0: weak and undecided
+    let mut sign: Vec<i8> = weak.iter().map(|&w| if w { 0 } else { 1 }).collect();
+    let mut candidates: Vec<usize> = (0..n).filter(|&i| weak[i]).collect();
+    let mut seen = vec![usize::MAX; n];
+    let mut round = 0;
+    while !candidates.is_empty() {
+        let decided: Vec<(usize, i8)> = candidates
+            .iter()
+            .filter_map(|&i| {
+                let (mut vote, mut count) = (0i32, 0i32);
+                for &(j, same) in &mates[i] {
+                    let s = i32::from(sign[j as usize]);
+                    if s != 0 {
+                        vote += if same { s } else { -s };
+                        count += 1;
+                    }
+                }
+                (vote.abs() >= WEAK_MIN_VOTES && vote.abs() as f32 >= WEAK_AGREEMENT * count as f32).then(|| (i, vote.signum() as i8))
+            })
+            .collect();
+        for &(i, s) in &decided {
+            sign[i] = s;
+        }
+        round += 1;
+        candidates = Vec::new();
+        for &(i, _) in &decided {
+            for &k in &mate_of[i] {
+                let k = k as usize;
+                if sign[k] == 0 && seen[k] != round {
+                    seen[k] = round;
+                    candidates.push(k);
+                }
+            }
+        }
+    }
+    sign.iter().map(|&s| s < 0).collect()
 }
 
 /// Whether `points[j]` lies on the layer of `points[i]` (`spacing` apart, unit `normals`):
@@ -618,7 +764,7 @@ pub(crate) fn face_viewpoints(points: &[[f32; 3]], normals: &mut [[f32; 3]], vie
             0.5 + 0.5 * cos.abs().min(1.0)
         })
         .collect();
-    OrientationCheck { confidence, inverted: false, flipped, spacing: None }
+    OrientationCheck { confidence, inverted: false, flipped }
 }
 
 /// The dot product of two vectors.
@@ -724,10 +870,38 @@ mod tests {
         [0.0, gap].iter().flat_map(|&z| (0..1600).map(move |k| [0.01 * (k % 40) as f32, 0.01 * (k / 40) as f32, z])).collect()
     }
 
-    /// `turn_stacked_layers` at the points' median spacing and `default`'s field share.
+    /// The neighbourhoods of `points`.
+    fn neighbourhoods(points: &[[f32; 3]]) -> Neighbourhoods {
+        Neighbourhoods::new(points, &PointIndex::new(points))
+    }
+
+    /// `turn_stacked_layers` at `default`'s field share.
     fn stacked_turns(points: &[[f32; 3]], normals: &mut [[f32; 3]], field: &[f32], confidence: &mut [f32]) -> usize {
-        let index = PointIndex::new(points);
-        turn_stacked_layers(points, normals, &index, median_spacing(points, &index), FieldCrossings { values: field, max_share: 0.3 }, confidence)
+        turn_stacked_layers(points, normals, &neighbourhoods(points), FieldCrossings { values: field, max_share: 0.3 }, confidence)
+    }
+
+    #[test]
+    fn neighbourhoods_are_each_point_s_nearest_and_the_check_s_disc_radii() {
+        let (points, _) = sphere(2000);
+        let index = PointIndex::new(&points);
+        let near = Neighbourhoods::new(&points, &index);
+        for i in (0..points.len()).step_by(97) {
+            let row: Vec<usize> = near.of(i).collect();
+            assert_eq!(row.len(), Neighbourhoods::K - 1, "point {i}");
+            // nearest first: each rule's first k are the k nearest others
+            let ranked: Vec<f32> = row.iter().map(|&j| dot(offset(&points, i, j), offset(&points, i, j)).sqrt()).collect();
+            assert!(ranked.windows(2).all(|w| w[0] <= w[1] + 1e-6), "point {i}: {ranked:?}");
+            let farthest = *ranked.last().unwrap();
+            let closer = (0..points.len()).filter(|&j| j != i && dot(offset(&points, i, j), offset(&points, i, j)).sqrt() < farthest - 1e-6).count();
+            assert!(closer < row.len(), "point {i}: {closer} others closer than its farthest row member");
+        }
+        let (radii, spacing) = disc_radii(&index.kth_neighbor_distances(&points, SPACING_NEIGHBOUR));
+        assert_eq!((near.radii, near.spacing), (radii, spacing));
+        assert_eq!(Neighbourhoods::K, 1 + [STACK_NEIGHBOURS, LAYER_NEIGHBOURS, POOLED_NEIGHBOURS, LONE_NEIGHBOURS, WEAK_NEIGHBOURS].into_iter().max().unwrap());
+        // a cloud smaller than a row
+        let few = &points[..5];
+        let near = Neighbourhoods::new(few, &PointIndex::new(few));
+        assert!((0..5).all(|i| near.of(i).count() == 4));
     }
 
     #[test]
@@ -776,17 +950,17 @@ mod tests {
         points.extend(inner.iter().map(|d| d.map(|c| 0.36 * c)));
         truth.extend(inner.iter().map(|d| d.map(|c| -c)));
         let wrong: Vec<[f32; 3]> = truth.iter().enumerate().map(|(i, n)| if i < 4000 { *n } else { n.map(|c| -c) }).collect();
-        let index = PointIndex::new(&points);
+        let near = neighbourhoods(&points);
         let mut normals = wrong.clone();
         let mut confidence = vec![0.5f32; points.len()];
-        let turned = turn_by_parity(&points, &mut normals, &index, 64, &mut confidence);
+        let turned = turn_by_parity(&points, &mut normals, &near, 64, &mut confidence);
         let right = (4000..points.len()).filter(|&i| dot(normals[i], truth[i]) > 0.0).count();
         assert!(right as f64 > 0.99 * 3240.0, "{right} of the inner 3,240 right");
         assert!((0..4000).all(|i| normals[i] == truth[i]), "the outer sphere keeps its signs");
         assert_eq!(turned, right);
         // the right signs turn nothing
         let mut normals = truth.clone();
-        assert_eq!(turn_by_parity(&points, &mut normals, &index, 64, &mut confidence), 0);
+        assert_eq!(turn_by_parity(&points, &mut normals, &near, 64, &mut confidence), 0);
     }
 
     #[test]
@@ -804,10 +978,8 @@ mod tests {
         assert_eq!(stacked_turns(&small, &mut normals, &on_zero_set, &mut vec![0.5; small.len()]), 0, "a sphere of 15 spacings radius");
     }
 
-    /// `turn_lone_signs` at the points' median spacing.
     fn lone_turns(points: &[[f32; 3]], normals: &mut [[f32; 3]], confidence: &mut [f32]) -> usize {
-        let index = PointIndex::new(points);
-        turn_lone_signs(points, normals, &index, median_spacing(points, &index), confidence)
+        turn_lone_signs(points, normals, &neighbourhoods(points), confidence)
     }
 
     #[test]
@@ -860,6 +1032,36 @@ mod tests {
             normals[1600] = [0.0, 0.0, 1.0];
             assert_eq!(lone_turns(&points, &mut normals, &mut vec![0.9; points.len()]), turned, "height {height}");
         }
+    }
+
+    #[test]
+    fn where_the_field_is_weak_the_layer_s_sign_grows_in_from_where_it_is_strong() {
+        // a 40 x 40 grid facing +z, the field weak on its right half, where a region came out
+        // facing -z
+        let mut points = plate(0.0);
+        points.truncate(1600);
+        let near = neighbourhoods(&points);
+        let gradient: Vec<f32> = (0..1600).map(|i| if i % 40 < 20 { 1.0 } else { 0.1 }).collect();
+        let wrong = |i: usize| i % 40 >= 25 && (10..30).contains(&(i / 40));
+        let wrongly_signed: Vec<[f32; 3]> = (0..1600).map(|i| if wrong(i) { [0.0, 0.0, -1.0] } else { [0.0, 0.0, 1.0] }).collect();
+        let mut normals = wrongly_signed.clone();
+        let mut confidence = vec![0.7f32; 1600];
+        assert_eq!(turn_weak_field_signs(&points, &mut normals, &near, &gradient, &mut confidence), 15 * 20);
+        assert!(normals.iter().all(|n| *n == [0.0, 0.0, 1.0]));
+        assert!((0..1600).all(|i| (confidence[i] - if wrong(i) { 0.3 } else { 0.7 }).abs() < 1e-6));
+        // the same region where the field is strong keeps its sign (the other rules' to decide),
+        // and with no strong region anywhere nothing is decided
+        for gradient in [vec![1.0f32; 1600], vec![0.1; 1600]] {
+            let mut normals = wrongly_signed.clone();
+            assert_eq!(turn_weak_field_signs(&points, &mut normals, &near, &gradient, &mut vec![0.5; 1600]), 0);
+        }
+        // a wall's far side half a spacing away, facing the other way, is no layer mate: the
+        // weak lower side, facing -z, keeps its sign next to the strong upper one
+        let wall = plate(0.005);
+        let near = neighbourhoods(&wall);
+        let mut normals: Vec<[f32; 3]> = (0..3200).map(|i| if i < 1600 { [0.0, 0.0, -1.0] } else { [0.0, 0.0, 1.0] }).collect();
+        let gradient: Vec<f32> = (0..3200).map(|i| if i < 1600 { 0.1 } else { 1.0 }).collect();
+        assert_eq!(turn_weak_field_signs(&wall, &mut normals, &near, &gradient, &mut vec![0.5; 3200]), 0);
     }
 
     #[test]

@@ -5,7 +5,7 @@ use crate::convergence::{ConvergenceParams, ConvergenceWatch, StopReason, Traini
 use crate::inference::{aggregate_normals, project_points, sample_field, Aggregation, FieldSample, EVAL_CHUNK};
 use crate::local_directions::{blend_jets, take_jets, take_resolved_planes, BlendCounts, BlendParams, LocalFitParams};
 use crate::network::{Mlp, Workspace};
-use crate::orientation::{check_orientation, face_viewpoints, turn_by_parity, turn_lone_signs, turn_stacked_layers, FieldCrossings, OrientationCheck, OrientationParams, PointContext};
+use crate::orientation::{check_orientation, face_viewpoints, turn_by_parity, turn_lone_signs, turn_stacked_layers, turn_weak_field_signs, FieldCrossings, Neighbourhoods, OrientationCheck, OrientationParams, PointContext};
 use crate::train::{Schedule, Trainer, TrainingSet};
 use crate::{CancelToken, FitConfig, Init, FitError, FitOutput, FitSummary, LossTerms, OrientationSource, Progress, ProgressFn, SignEvidence, Stage, StoredField, Task, TrainingRound};
 use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, adaptive_jets, find_outliers, local_planes, cloud_noise_ratio, noise_neighbours, GridSpec, Normalization, OutlierRule, PointIndex, QuerySampling};
@@ -106,11 +106,11 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
     let (own, inward, oriented) = stages.run(Stage::Inference, |st| {
         st.report(Stage::Inference, 0, 1, None);
         let (own, inward) = infer(&field, &unit, config);
-        let oriented = oriented_outward(&unit, &inward, &own.f, inlier_views.as_deref(), config);
+        let oriented = oriented_outward(&unit, &inward, &own, inlier_views.as_deref(), config);
         st.report(Stage::Inference, 1, 1, None);
         Ok((own, inward, oriented))
     })?;
-    let Oriented { normals: inlier_normals, check: orientation, local_fit_points, blended, stacked_layer_turns, parity_turns, lone_point_turns } = oriented;
+    let Oriented { normals: inlier_normals, check: orientation, local_fit_points, blended, stacked_layer_turns, parity_turns, lone_point_turns, weak_field_turns } = oriented;
     // Outliers take the field's normal at their place, turned as the cloud was (or to face
     // their viewpoint), and no evidence for its sign.
     let (normals, confidence) = stages.run(Stage::Inference, |_| {
@@ -141,7 +141,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
             training.push(refit.round.clone());
             let (sample, n_in) = stages.run(Stage::Inference, |_| Ok(infer(&refit, &points, config)))?;
             points = project_points(&points, &sample.f, &n_in);
-            current_normals = stages.run(Stage::Inference, |_| Ok(oriented_outward(&points, &n_in, &sample.f, inlier_views.as_deref(), config).normals))?;
+            current_normals = stages.run(Stage::Inference, |_| Ok(oriented_outward(&points, &n_in, &sample, inlier_views.as_deref(), config).normals))?;
             stages.report(Stage::Denoising, round + 1, rounds, None);
         }
         let mut out = cloud.clone();
@@ -189,6 +189,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
             stacked_layer_turns,
             parity_turns,
             lone_point_turns,
+            weak_field_turns,
             mean_confidence,
             steps_run: training.iter().map(|r| r.steps_run).sum(),
             stop_reason: training[0].stop_reason,
@@ -403,7 +404,7 @@ fn infer(field: &FittedField, targets: &[[f32; 3]], config: &FitConfig) -> (Fiel
     // the targets are usually the fitted points themselves, the first part of the support
     let own = if targets == field.points.as_slice() {
         let n = targets.len();
-        FieldSample { f: support.f[..n].to_vec(), nbar: support.nbar[..n].to_vec() }
+        FieldSample { f: support.f[..n].to_vec(), gradient_norm: support.gradient_norm[..n].to_vec(), nbar: support.nbar[..n].to_vec() }
     } else {
         sample_field(&field.net, &mut ws, targets)
     };
@@ -427,13 +428,15 @@ struct Oriented {
     stacked_layer_turns: usize,
     /// Normals turned then because the parity of the layers in front of them said so.
     parity_turns: usize,
-    /// Normals turned last because their sign stood alone against their neighbours'.
+    /// Normals turned then because their sign stood alone against their neighbours'.
     lone_point_turns: usize,
+    /// Normals turned last where the field is weak, to the sign of their layer.
+    weak_field_turns: usize,
 }
 
 /// Outward normals from the field's inward ones at `points` (normalized), whose sides of the
-/// zero set the signs of `f` give (the field's values there, or where the points lay before
-/// a projection onto the zero set): directions from
+/// zero set the signs of `field.f` give (`field` the field sampled there, or where the points
+/// lay before a projection onto the zero set): directions from
 /// local plane fits where they resolve the surface (`config.local_fit`), signs turned to face
 /// `viewpoints` (one per point) when they are known, else checked against the cloud's
 /// visibility (all flipped when it contradicts the cloud as a whole and
@@ -443,8 +446,10 @@ struct Oriented {
 /// `config.jet_blend`); last, with the visibility check flipping, the layers that point into a
 /// same-facing layer in front of them are turned (`config.orient_stacked_layers`), then those
 /// the parity of the layers in front of them contradicts (`config.orient_by_parity`), then the
-/// points whose sign stands alone against their trusted neighbours' (`config.orient_lone_points`).
-fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], f: &[f32], viewpoints: Option<&[[f32; 3]]>, config: &FitConfig) -> Oriented {
+/// points whose sign stands alone against their trusted neighbours' (`config.orient_lone_points`),
+/// then the points where the field is weak take their layer's sign (`config.orient_weak_field`).
+fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], field: &FieldSample, viewpoints: Option<&[[f32; 3]]>, config: &FitConfig) -> Oriented {
+    let f = field.f.as_slice();
     let mut normals: Vec<[f32; 3]> = inward.iter().map(|n| n.map(|v| -v)).collect();
     let index = PointIndex::new(points);
     let needs_planes = config.local_fit || config.orientation_evidence == SignEvidence::Sheets;
@@ -491,24 +496,31 @@ fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], f: &[f32], viewpoi
     } else {
         BlendCounts::default()
     };
-    // the final sign rules run where the visibility check flips, at the spacing it measured
-    let spacing = check.spacing.filter(|_| config.orient_by_visibility);
-    let stacked_layer_turns = match spacing {
-        Some(spacing) if config.orient_stacked_layers => {
+    // the final sign rules run where the visibility check flips (not where the signs faced
+    // known viewpoints), on one set of neighbourhoods
+    let checked = viewpoints.is_none() && config.orient_by_visibility;
+    let any_rule = config.orient_stacked_layers || config.orient_by_parity || config.orient_lone_points || config.orient_weak_field;
+    let near = (checked && any_rule).then(|| Neighbourhoods::new(points, &index));
+    let stacked_layer_turns = match &near {
+        Some(near) if config.orient_stacked_layers => {
             let field = FieldCrossings { values: f, max_share: config.stacked_layer_field_share as f32 };
-            turn_stacked_layers(points, &mut normals, &index, spacing, field, &mut check.confidence)
+            turn_stacked_layers(points, &mut normals, near, field, &mut check.confidence)
         }
         _ => 0,
     };
-    let parity_turns = match spacing {
-        Some(_) if config.orient_by_parity => turn_by_parity(points, &mut normals, &index, config.orientation_views, &mut check.confidence),
+    let parity_turns = match &near {
+        Some(near) if config.orient_by_parity => turn_by_parity(points, &mut normals, near, config.orientation_views, &mut check.confidence),
         _ => 0,
     };
-    let lone_point_turns = match spacing {
-        Some(spacing) if config.orient_lone_points => turn_lone_signs(points, &mut normals, &index, spacing, &mut check.confidence),
+    let lone_point_turns = match &near {
+        Some(near) if config.orient_lone_points => turn_lone_signs(points, &mut normals, near, &mut check.confidence),
         _ => 0,
     };
-    Oriented { normals, check, local_fit_points, blended, stacked_layer_turns, parity_turns, lone_point_turns }
+    let weak_field_turns = match &near {
+        Some(near) if config.orient_weak_field => turn_weak_field_signs(points, &mut normals, near, &field.gradient_norm, &mut check.confidence),
+        _ => 0,
+    };
+    Oriented { normals, check, local_fit_points, blended, stacked_layer_turns, parity_turns, lone_point_turns, weak_field_turns }
 }
 
 /// Marching over the cloud's normalized bounding box padded by `mesh_padding`, mapped back.
