@@ -192,6 +192,11 @@ const WEAK_MAX_OFFSET: f32 = 0.25;
 const WEAK_MIN_VOTES: i32 = 2;
 const WEAK_AGREEMENT: f32 = 0.8;
 
+/// Least confidence of a point where the field is strong for its sign to grow into the weak
+/// points: a strong field can be wrong too, and where the views do not back it (a striped
+/// buddha's folds) it would carry its wrong sign into them.
+const WEAK_SOURCE_MIN_CONFIDENCE: f32 = 0.55;
+
 /// Pooled evidence at which the confidence is halfway between "no evidence" (0.5) and the
 /// share of agreeing evidence: about one view's worth for each pooled neighbour.
 const EVIDENCE_SCALE: f32 = POOLED_NEIGHBOURS as f32;
@@ -539,7 +544,7 @@ pub(crate) fn turn_lone_signs(points: &[[f32; 3]], normals: &mut [[f32; 3]], nea
 /// is not, says so ([`weak_field_turns`]), each point's `confidence` with its sign; returns how
 /// many were turned.
 pub(crate) fn turn_weak_field_signs(points: &[[f32; 3]], normals: &mut [[f32; 3]], near: &Neighbourhoods, gradient_norms: &[f32], confidence: &mut [f32]) -> usize {
-    let turns = weak_field_turns(points, normals, near, gradient_norms);
+    let turns = weak_field_turns(points, normals, near, gradient_norms, confidence);
     turn_where(normals, confidence, &turns)
 }
 
@@ -642,15 +647,16 @@ fn parity_turns(points: &[[f32; 3]], normals: &[[f32; 3]], near: &Neighbourhoods
 
 /// Which of the outward unit `normals` of `points` (`near` their neighbourhoods) to turn
 /// because the field is weak at them (`gradient_norms` below `WEAK_FIELD_GRADIENT`) and their
-/// layer says otherwise. The signs of the points where the field is strong are kept and grown
-/// into the weak ones, in rounds: a weak point takes the sign of its mates (of its
+/// layer says otherwise. The signs of the points where the field is strong and the views back
+/// them (`confidence` above `WEAK_SOURCE_MIN_CONFIDENCE`) are grown into the weak ones, in
+/// rounds (the other strong points keep their signs and take no part): a weak point takes the sign of its mates (of its
 /// `WEAK_NEIGHBOURS` nearest, those within `WEAK_MAX_OFFSET` spacings of its tangent plane
 /// whose line agrees with its own by `SHEET_MIN_COSINE`, either way) that are decided, each in
 /// the point's frame, when at least `WEAK_MIN_VOTES` more agree than disagree and that is
 /// `WEAK_AGREEMENT` of them; decided, it counts for its own weak mates in the next round.
 /// Each round decides from the previous rounds' decisions only, so the result does not depend
 /// on the order of the points. Weak points no strong region reaches keep their signs.
-fn weak_field_turns(points: &[[f32; 3]], normals: &[[f32; 3]], near: &Neighbourhoods, gradient_norms: &[f32]) -> Vec<bool> {
+fn weak_field_turns(points: &[[f32; 3]], normals: &[[f32; 3]], near: &Neighbourhoods, gradient_norms: &[f32], confidence: &[f32]) -> Vec<bool> {
     let n = points.len();
     let weak: Vec<bool> = gradient_norms.iter().map(|&g| g < WEAK_FIELD_GRADIENT).collect();
     // each weak point's mates and whether they face its way
@@ -677,8 +683,8 @@ fn weak_field_turns(points: &[[f32; 3]], normals: &[[f32; 3]], near: &Neighbourh
             mate_of[j as usize].push(i as u32);
         }
     }
-    // +1: keeps its sign, -1: turned, 0: weak and undecided
-    let mut sign: Vec<i8> = weak.iter().map(|&w| if w { 0 } else { 1 }).collect();
+    // +1: keeps its sign (a source, or decided so), -1: turned, 0: no sign to give
+    let mut sign: Vec<i8> = weak.iter().zip(confidence).map(|(&w, &c)| i8::from(!w && c > WEAK_SOURCE_MIN_CONFIDENCE)).collect();
     let mut candidates: Vec<usize> = (0..n).filter(|&i| weak[i]).collect();
     let mut seen = vec![usize::MAX; n];
     let mut round = 0;
@@ -1049,11 +1055,14 @@ mod tests {
         assert_eq!(turn_weak_field_signs(&points, &mut normals, &near, &gradient, &mut confidence), 15 * 20);
         assert!(normals.iter().all(|n| *n == [0.0, 0.0, 1.0]));
         assert!((0..1600).all(|i| (confidence[i] - if wrong(i) { 0.3 } else { 0.7 }).abs() < 1e-6));
+        // strong points the views do not back give no sign
+        let mut normals = wrongly_signed.clone();
+        assert_eq!(turn_weak_field_signs(&points, &mut normals, &near, &gradient, &mut vec![0.5; 1600]), 0);
         // the same region where the field is strong keeps its sign (the other rules' to decide),
         // and with no strong region anywhere nothing is decided
         for gradient in [vec![1.0f32; 1600], vec![0.1; 1600]] {
             let mut normals = wrongly_signed.clone();
-            assert_eq!(turn_weak_field_signs(&points, &mut normals, &near, &gradient, &mut vec![0.5; 1600]), 0);
+            assert_eq!(turn_weak_field_signs(&points, &mut normals, &near, &gradient, &mut vec![0.7; 1600]), 0);
         }
         // a wall's far side half a spacing away, facing the other way, is no layer mate: the
         // weak lower side, facing -z, keeps its sign next to the strong upper one
@@ -1061,7 +1070,7 @@ mod tests {
         let near = neighbourhoods(&wall);
         let mut normals: Vec<[f32; 3]> = (0..3200).map(|i| if i < 1600 { [0.0, 0.0, -1.0] } else { [0.0, 0.0, 1.0] }).collect();
         let gradient: Vec<f32> = (0..3200).map(|i| if i < 1600 { 0.1 } else { 1.0 }).collect();
-        assert_eq!(turn_weak_field_signs(&wall, &mut normals, &near, &gradient, &mut vec![0.5; 3200]), 0);
+        assert_eq!(turn_weak_field_signs(&wall, &mut normals, &near, &gradient, &mut vec![0.7; 3200]), 0);
     }
 
     #[test]
