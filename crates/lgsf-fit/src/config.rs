@@ -11,7 +11,7 @@ const MAX_DENOISE_ROUNDS: usize = 10;
 const MAX_TIME_BUDGET_S: f64 = 30.0 * 86_400.0;
 
 /// The fields the noisy profile replaces, with their `noisy_*` counterparts.
-const NOISY_COUNTERPARTS: [(&str, &str); 15] = [
+const NOISY_COUNTERPARTS: [(&str, &str); 16] = [
     ("max_iter", "noisy_max_iter"),
     ("knn_k", "noisy_knn_k"),
     ("kappa", "noisy_kappa"),
@@ -27,6 +27,7 @@ const NOISY_COUNTERPARTS: [(&str, &str); 15] = [
     ("orient_weak_field", "noisy_orient_weak_field"),
     ("local_fit", "noisy_local_fit"),
     ("jet_directions", "noisy_jet_directions"),
+    ("eikonal_weight", "noisy_eikonal_weight"),
 ];
 
 /// What a fit produces beyond the fitted field.
@@ -158,6 +159,16 @@ pub struct FitConfig {
     /// Weight of NeuralGF's point-distance term on the batch's raw points, mean |f(p)|
     /// (method.md section 3; not in the paper's equations: 0 leaves it out).
     pub raw_distance_weight: f32,
+    /// Weight of the eikonal term, the mean squared distance of |grad f| from the band
+    /// [`eikonal_floor`, 1] over the batch's queries and raw points, which holds the field's
+    /// slope up where LGSF's losses let it flatten (BENCHMARKS.md, "Holding |grad f| up"; not
+    /// in the paper's equations: 0 leaves it out).
+    pub eikonal_weight: f32,
+    /// `eikonal_weight` for a noisy cloud.
+    pub noisy_eikonal_weight: f32,
+    /// The lower end of the eikonal term's band, in (0, 1]: 1 holds |grad f| at 1, as for a
+    /// signed distance; lower only keeps the field from flattening.
+    pub eikonal_floor: f32,
     /// Differentiate L_d through n_p, the field's normal at each query's nearest raw point
     /// (one more backward pass per step); false holds n_p constant within each step.
     pub near_normal_gradient: bool,
@@ -402,6 +413,9 @@ impl FitConfig {
             lambda_d: 0.1,
             lambda_n: 0.01,
             raw_distance_weight: 0.0,
+            eikonal_weight: 0.0,
+            noisy_eikonal_weight: 0.0,
+            eikonal_floor: 1.0,
             near_normal_gradient: false,
             rho: 60.0,
             learning_rate: 1e-3,
@@ -740,9 +754,20 @@ impl FitConfig {
         if self.progress_every < 1 {
             return fail("progress_every must be at least 1");
         }
-        let weights = [self.sd_projected_weight, self.lambda_d, self.lambda_n, self.raw_distance_weight, self.rho];
+        let weights = [
+            self.sd_projected_weight,
+            self.lambda_d,
+            self.lambda_n,
+            self.raw_distance_weight,
+            self.eikonal_weight,
+            self.noisy_eikonal_weight,
+            self.rho,
+        ];
         if !weights.iter().all(|w| w.is_finite() && *w >= 0.0) {
-            return fail("sd_projected_weight, lambda_d, lambda_n, raw_distance_weight and rho must be finite and non-negative");
+            return fail("sd_projected_weight, lambda_d, lambda_n, raw_distance_weight, eikonal_weight, noisy_eikonal_weight and rho must be finite and non-negative");
+        }
+        if !(self.eikonal_floor > 0.0 && self.eikonal_floor <= 1.0) {
+            return fail("eikonal_floor must be in (0, 1]");
         }
         Ok(())
     }
@@ -776,6 +801,7 @@ impl FitConfig {
             orient_lone_points: self.noisy_orient_lone_points,
             orient_weak_field: self.noisy_orient_weak_field,
             jet_directions: self.noisy_jet_directions,
+            eikonal_weight: self.noisy_eikonal_weight,
             ..self.clone()
         }
     }
@@ -842,6 +868,24 @@ mod tests {
         assert!(FitConfig::from_params(&serde_json::json!({"raw_distance_weight": -0.1})).is_err());
         assert!(FitConfig::from_params(&serde_json::json!({"lambda_d": -1.0})).is_err());
         assert_eq!(FitConfig::from_params(&serde_json::json!({"raw_distance_weight": 0.1})).unwrap().raw_distance_weight, 0.1);
+        assert!(FitConfig::from_params(&serde_json::json!({"eikonal_weight": -0.1})).is_err());
+        assert!(FitConfig::from_params(&serde_json::json!({"noisy_eikonal_weight": f32::NAN})).is_err());
+        for floor in [0.0, 1.5, f64::NAN] {
+            assert!(FitConfig::from_params(&serde_json::json!({"eikonal_floor": floor})).is_err(), "{floor}");
+        }
+        assert_eq!(FitConfig::from_params(&serde_json::json!({"eikonal_floor": 0.3})).unwrap().eikonal_floor, 0.3);
+    }
+
+    #[test]
+    fn the_eikonal_term_is_off_in_every_preset_and_can_spare_noisy_clouds() {
+        for preset in [Preset::Paper, Preset::Tiny, Preset::Fast, Preset::Default] {
+            let c = FitConfig::preset(preset);
+            assert_eq!((c.eikonal_weight, c.noisy_eikonal_weight), (0.0, 0.0), "{preset:?}");
+        }
+        let c = FitConfig::from_params(&serde_json::json!({"eikonal_weight": 0.1})).unwrap();
+        assert_eq!((c.eikonal_weight, c.adapted_to_noise(1.0).eikonal_weight), (0.1, 0.1), "given alone, for every cloud");
+        let c = FitConfig::from_params(&serde_json::json!({"eikonal_weight": 0.1, "noisy_eikonal_weight": 0.0})).unwrap();
+        assert_eq!((c.adapted_to_noise(0.0).eikonal_weight, c.adapted_to_noise(1.0).eikonal_weight), (0.1, 0.0));
     }
 
     #[test]

@@ -189,7 +189,11 @@ pub struct LossTerms {
     /// Mean |f(p)| over the batch's raw points: NeuralGF's point-distance term on them
     /// (||p' - p|| = |f(p)|), before its weight `raw_distance_weight`.
     pub raw_distance: f64,
-    /// L = L_sd + L_v + lambda1 L_d + lambda2 L_n (+ the weighted raw-point distance).
+    /// Mean (|grad f| - 1)^2 over the batch's queries and raw points, the eikonal term, before
+    /// its weight `eikonal_weight`.
+    pub eikonal: f64,
+    /// L = L_sd + L_v + lambda1 L_d + lambda2 L_n (+ the weighted raw-point distance and
+    /// eikonal term).
     pub total: f64,
 }
 

@@ -50,6 +50,17 @@ pub fn raw_distance_term(f: f64) -> (f64, f64) {
     (f.abs(), f.signum())
 }
 
+/// The eikonal term for one gradient: the squared distance of |g| from the band
+/// [`floor`, 1], (|g| - 1)^2 for a floor of 1 (a signed distance has |grad f| = 1); a lower
+/// floor only keeps the field from flattening, as LGSF's losses alone let it between the
+/// close sides of thin parts (BENCHMARKS.md, "Holding |grad f| up"; not in the paper's
+/// equations). Returns (value, d/dg).
+pub fn eikonal_term(g: V3, floor: f64) -> (f64, V3) {
+    let len = (dot(g, g) + NORM_EPS).sqrt();
+    let off = if len < floor { len - floor } else { (len - 1.0).max(0.0) };
+    (off * off, scale(g, 2.0 * off / len))
+}
+
 /// Multi-scale L_v for one query: sum_j || f nbar - H_j ||; returns (value, d/df, d/dnbar).
 pub fn v_term(f: f64, nbar: V3, targets: &[V3]) -> (f64, f64, V3) {
     let (mut value, mut df, mut dn) = (0.0, 0.0, [0.0; 3]);
@@ -95,6 +106,10 @@ pub struct LossWeights {
     pub rho: f64,
     /// Weight of the raw points' mean |f(p)| ([`raw_distance_term`]; 0 leaves it out).
     pub raw_distance: f64,
+    /// Weight of [`eikonal_term`] at the queries and at the raw points (0 leaves it out).
+    pub eikonal: f64,
+    /// The floor of [`eikonal_term`]'s band.
+    pub eikonal_floor: f64,
 }
 
 /// One query of a batch, as seen by the loss.
@@ -139,7 +154,8 @@ pub fn project(q: V3, f: f64, g: V3) -> V3 {
 }
 
 /// The loss terms of one query (unweighted, unnormalized) and their derivatives with
-/// respect to f and g at q and q'. The raw points' f(p)^2 is separate ([`sd_term`]).
+/// respect to f and g at q and q'. The raw points' f(p)^2 ([`sd_term`]) and the eikonal
+/// term are separate ([`step_loss`]).
 pub fn query_loss(row: &QueryRow<'_>, w: &LossWeights) -> (LossTerms, QueryGrad) {
     let n = normalize(row.g);
     let n_proj = normalize(row.g_proj);
@@ -154,7 +170,7 @@ pub fn query_loss(row: &QueryRow<'_>, w: &LossWeights) -> (LossTerms, QueryGrad)
     let (nl, dn_f, dn_n, dn_nproj) = n_term(row.f, n, n_proj, w.rho);
 
     let total = sd_q + sd_p + v + w.lambda_d * d + w.lambda_n * nl;
-    let terms = LossTerms { sd: sd_q + sd_p, v, d, n: nl, raw_distance: 0.0, total };
+    let terms = LossTerms { sd: sd_q + sd_p, v, d, n: nl, raw_distance: 0.0, eikonal: 0.0, total };
 
     // f(q') depends on the weights directly and through q'; grad_x f(q') is constant in x
     // (the Hessian of a ReLU network vanishes), so q' receives dL/df(q') * grad f(q').
@@ -176,29 +192,39 @@ pub fn query_loss(row: &QueryRow<'_>, w: &LossWeights) -> (LossTerms, QueryGrad)
 }
 
 /// The batch loss: the mean over the `queries` rows given by `row(i)` of [`query_loss`]
-/// plus the mean of f(p)^2 (and, weighted, |f(p)|) over raw points. Fills the per-row
-/// derivatives (already divided by the batch sizes); `terms` is scratch reused between steps. The sum runs in row order,
-/// so the result does not depend on the thread count's scheduling.
+/// plus the mean of f(p)^2 (and, weighted, |f(p)| and [`eikonal_term`]) over the raw points,
+/// whose f and grad f (3 per point) are `f_raw` and `g_raw`. Fills the per-row derivatives
+/// (already divided by the batch sizes), `df_raw` and `dg_raw` for the raw points; `terms` is
+/// scratch reused between steps. The eikonal term is the mean over queries and raw points
+/// together. The sum runs in row order, so the result does not depend on the thread count's
+/// scheduling.
+#[allow(clippy::too_many_arguments)]
 pub fn step_loss<'a>(
     queries: usize,
     row: impl Fn(usize) -> QueryRow<'a> + Sync,
     f_raw: &[f32],
+    g_raw: &[f32],
     w: &LossWeights,
     grads: &mut [QueryGrad],
-    df_raw: &mut [f32],
+    (df_raw, dg_raw): (&mut [f32], &mut [f32]),
     terms: &mut Vec<LossTerms>,
 ) -> LossTerms {
     let inv_q = 1.0 / queries as f64;
     let inv_p = 1.0 / f_raw.len() as f64;
+    // the eikonal term's mean runs over queries and raw points together
+    let inv_e = 1.0 / (queries + f_raw.len()) as f64;
     grads[..queries]
         .par_iter_mut()
         .enumerate()
         .with_min_len(256)
         .map(|(i, out)| {
-            let (t, g) = query_loss(&row(i), w);
+            let r = row(i);
+            let (mut t, g) = query_loss(&r, w);
+            let (eik, deik) = eikonal_term(r.g, w.eikonal_floor);
+            t.eikonal = eik;
             *out = QueryGrad {
                 f: g.f * inv_q,
-                g: scale(g.g, inv_q),
+                g: add(scale(g.g, inv_q), scale(deik, w.eikonal * inv_e)),
                 f_proj: g.f_proj * inv_q,
                 g_proj: scale(g.g_proj, inv_q),
                 g_near: scale(g.g_near, inv_q),
@@ -212,14 +238,20 @@ pub fn step_loss<'a>(
         total.v += t.v;
         total.d += t.d;
         total.n += t.n;
+        total.eikonal += t.eikonal;
     }
     let (mut sd_raw, mut distance_raw) = (0.0, 0.0);
-    for (f, d) in f_raw.iter().zip(df_raw.iter_mut()) {
+    for (i, (f, d)) in f_raw.iter().zip(df_raw.iter_mut()).enumerate() {
         let (v, dv) = sd_term(*f as f64, 1.0);
         let (dist, ddist) = raw_distance_term(*f as f64);
         sd_raw += v;
         distance_raw += dist;
         *d = ((dv + w.raw_distance * ddist) * inv_p) as f32;
+        let (eik, deik) = eikonal_term(std::array::from_fn(|c| g_raw[3 * i + c] as f64), w.eikonal_floor);
+        total.eikonal += eik;
+        for c in 0..3 {
+            dg_raw[3 * i + c] = (w.eikonal * deik[c] * inv_e) as f32;
+        }
     }
     let mean = LossTerms {
         sd: total.sd * inv_q + sd_raw * inv_p,
@@ -227,9 +259,15 @@ pub fn step_loss<'a>(
         d: total.d * inv_q,
         n: total.n * inv_q,
         raw_distance: distance_raw * inv_p,
+        eikonal: total.eikonal * inv_e,
         total: 0.0,
     };
-    let total = mean.sd + mean.v + w.lambda_d * mean.d + w.lambda_n * mean.n + w.raw_distance * mean.raw_distance;
+    let total = mean.sd
+        + mean.v
+        + w.lambda_d * mean.d
+        + w.lambda_n * mean.n
+        + w.raw_distance * mean.raw_distance
+        + w.eikonal * mean.eikonal;
     LossTerms { total, ..mean }
 }
 
@@ -237,7 +275,7 @@ pub fn step_loss<'a>(
 mod tests {
     use super::*;
 
-    const W: LossWeights = LossWeights { sd_projected: 10.0, lambda_d: 0.3, lambda_n: 0.01, rho: 60.0, raw_distance: 0.1 };
+    const W: LossWeights = LossWeights { sd_projected: 10.0, lambda_d: 0.3, lambda_n: 0.01, rho: 60.0, raw_distance: 0.1, eikonal: 0.5, eikonal_floor: 1.0 };
 
     #[test]
     fn sd_term_hand_case() {
@@ -251,21 +289,69 @@ mod tests {
         assert_eq!(raw_distance_term(0.5), (0.5, 1.0));
     }
 
+    #[test]
+    fn eikonal_term_hand_case() {
+        // |(0, 3, 4)| = 5: (5 - 1)^2 = 16, d/dg = 2 * 4 * g / 5, whatever the floor
+        for floor in [1.0, 0.3] {
+            let (v, dg) = eikonal_term([0.0, 3.0, 4.0], floor);
+            assert!((v - 16.0).abs() < 1e-9);
+            assert!(dg[0].abs() < 1e-12 && (dg[1] - 4.8).abs() < 1e-9 && (dg[2] - 6.4).abs() < 1e-9, "{dg:?}");
+        }
+        // a unit gradient costs nothing and is not pushed
+        assert!(eikonal_term([0.6, 0.0, -0.8], 1.0).0 < 1e-20);
+        assert!(eikonal_term([0.6, 0.0, -0.8], 1.0).1.iter().all(|v| v.abs() < 1e-9));
+        // |g| = 0.5: (0.5 - 1)^2 with the floor at 1, nothing within the band [0.3, 1]
+        assert!((eikonal_term([0.0, 0.5, 0.0], 1.0).0 - 0.25).abs() < 1e-9);
+        assert_eq!(eikonal_term([0.0, 0.5, 0.0], 0.3), (0.0, [0.0; 3]));
+        // |g| = 0.1 under a floor of 0.3: (0.1 - 0.3)^2, pushed up along g
+        let (v, dg) = eikonal_term([0.1, 0.0, 0.0], 0.3);
+        assert!((v - 0.04).abs() < 1e-9 && (dg[0] + 0.4).abs() < 1e-9 && dg[1] == 0.0, "{v} {dg:?}");
+        // a flat field costs floor^2 and is pushed nowhere in particular
+        let (v, dg) = eikonal_term([0.0; 3], 1.0);
+        assert!((v - 1.0).abs() < 1e-5 && dg == [0.0; 3]);
+    }
+
+    #[test]
+    fn eikonal_term_derivative_matches_finite_differences() {
+        for (g, floor) in [([0.2, -0.35, 0.1], 1.0), ([0.1, -0.15, 0.05], 0.3), ([0.9, -0.7, 0.4], 0.3)] {
+            let (_, dg) = eikonal_term(g, floor);
+            let h = 1e-7;
+            for k in 0..3 {
+                let (mut p, mut m) = (g, g);
+                p[k] += h;
+                m[k] -= h;
+                let want = (eikonal_term(p, floor).0 - eikonal_term(m, floor).0) / (2.0 * h);
+                assert!((dg[k] - want).abs() < 1e-6, "{k}: {} vs {want}", dg[k]);
+            }
+        }
+    }
+
     /// The batch loss adds the raw points' f(p)^2 and weighted |f(p)| to the query rows'
-    /// mean, and their derivatives are those two terms' over the batch size.
+    /// mean, and the weighted eikonal term's mean over queries and raw points together; the
+    /// derivatives are those terms' over their batch sizes.
     #[test]
     fn step_loss_raw_points_hand_case() {
         let targets = [[0.0, 0.0, 0.1]];
-        let row = QueryRow { q: [0.0; 3], f: 0.1, g: [0.0, 0.0, 1.0], f_proj: 0.0, g_proj: [0.0, 0.0, 1.0], p_near: [0.0; 3], g_near: G_NEAR, targets: &targets };
-        let (one, _) = query_loss(&row, &W);
+        let row = QueryRow { q: [0.0; 3], f: 0.1, g: [0.0, 0.0, 3.0], f_proj: 0.0, g_proj: [0.0, 0.0, 1.0], p_near: [0.0; 3], g_near: G_NEAR, targets: &targets };
+        let (one, one_grad) = query_loss(&row, &W);
         let mut grads = [QueryGrad::default(); 1];
-        let mut df_raw = [0.0f32; 2];
-        let terms = step_loss(1, |_| row, &[0.5, -0.25], &W, &mut grads, &mut df_raw, &mut Vec::new());
+        let (mut df_raw, mut dg_raw) = ([0.0f32; 2], [0.0f32; 6]);
+        // raw gradients of length 1 and 0.5
+        let g_raw = [1.0, 0.0, 0.0, 0.0, 0.3, 0.4];
+        let terms = step_loss(1, |_| row, &[0.5, -0.25], &g_raw, &W, &mut grads, (&mut df_raw, &mut dg_raw), &mut Vec::new());
         // raw sd: (0.25 + 0.0625) / 2; raw distance: (0.5 + 0.25) / 2
         assert!((terms.sd - one.sd - 0.15625).abs() < 1e-12 && (terms.raw_distance - 0.375).abs() < 1e-12);
-        assert!((terms.total - one.total - (0.15625 + 0.1 * 0.375)).abs() < 1e-12);
+        // eikonal over the three rows: ((3 - 1)^2 + 0 + (0.5 - 1)^2) / 3 = 4.25 / 3
+        assert!((terms.eikonal - 4.25 / 3.0).abs() < 1e-6, "{}", terms.eikonal);
+        assert!((terms.total - one.total - (0.15625 + 0.1 * 0.375 + 0.5 * 4.25 / 3.0)).abs() < 1e-6);
         // d/df: (2 f + 0.1 sign f) / 2
         assert!((df_raw[0] - 0.55).abs() < 1e-6 && (df_raw[1] + 0.3).abs() < 1e-6, "{df_raw:?}");
+        // d/dg of the raw points: 0.5 * 2 (|g| - 1) g / |g| / 3
+        let want_raw = [0.0, 0.0, 0.0, 0.0, -0.1, -0.4 / 3.0];
+        assert!(dg_raw.iter().zip(want_raw).all(|(&a, b)| (a as f64 - b).abs() < 1e-6), "{dg_raw:?}");
+        // the query's d/dg: its own terms' plus 0.5 * 2 * (3 - 1) * z / 3
+        let want_z = one_grad.g[2] + 2.0 / 3.0;
+        assert!((grads[0].g[2] - want_z).abs() < 1e-9, "{} vs {want_z}", grads[0].g[2]);
     }
 
     #[test]

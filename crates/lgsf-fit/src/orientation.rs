@@ -237,6 +237,9 @@ pub(crate) struct PointContext<'a> {
     /// The field's value at each point, whose sign tells the two sides of the zero set apart
     /// (sides evidence; without it the sides evidence pools over all neighbours).
     pub field: Option<&'a [f32]>,
+    /// The points' neighbourhoods when the final sign rules have them: the sheets evidence
+    /// takes its disc radii from there instead of finding them again.
+    pub near: Option<&'a Neighbourhoods>,
 }
 
 /// Checks (and with `params.global_sign` or `params.flip_threshold`, corrects) the signs of
@@ -250,8 +253,15 @@ pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], i
             (visibility_votes(points, normals, spacing, &VisibilityParams { views: params.views, ..VisibilityParams::default() }), spacing)
         }
         SignEvidence::Sheets => {
-            let (radii, spacing) = disc_radii(&index.kth_neighbor_distances(points, SPACING_NEIGHBOUR));
-            (splat_visibility_votes(points, normals, &radii, spacing, &SplatParams { views: params.views, ..SplatParams::default() }), spacing)
+            let own;
+            let (radii, spacing) = match context.near {
+                Some(near) => (near.radii.as_slice(), near.spacing),
+                None => {
+                    own = disc_radii(&index.kth_neighbor_distances(points, SPACING_NEIGHBOUR));
+                    (own.0.as_slice(), own.1)
+                }
+            };
+            (splat_visibility_votes(points, normals, radii, spacing, &SplatParams { views: params.views, ..SplatParams::default() }), spacing)
         }
     };
     // the votes are odd in the normals: a cloud that points inward as a whole is turned
@@ -456,6 +466,7 @@ fn median_spacing(points: &[[f32; 3]], index: &PointIndex) -> f32 {
 /// Each point's nearest points, its disc radius and the median spacing, found once for the
 /// final sign rules ([`turn_stacked_layers`], [`turn_by_parity`], [`turn_lone_signs`],
 /// [`turn_weak_field_signs`]), which all look at the same neighbourhoods.
+#[derive(Debug)]
 pub(crate) struct Neighbourhoods {
     /// Points per row.
     k: usize,
@@ -1123,6 +1134,11 @@ mod tests {
         };
         assert_eq!((right(&normals, 0), right(&normals, 2)), (1.0, 1.0), "the outside and the rim keep their signs");
         assert!(right(&normals, 1) > 0.99, "inner wall: {} right", right(&normals, 1));
+        // the disc radii of the final rules' neighbourhoods are the check's own
+        let near = Neighbourhoods::new(&points, &index);
+        let mut shared = wrong.clone();
+        let with_near = check_orientation(&points, &mut shared, &index, sheets_check, PointContext { near: Some(&near), ..PointContext::default() });
+        assert_eq!((with_near, shared), (check, normals.clone()), "the same check with the neighbourhoods' radii");
         // the same check on the right normals flips nothing
         let mut normals = truth.clone();
         assert_eq!(check_orientation(&points, &mut normals, &index, sheets_check, PointContext::default()).flipped, 0);
@@ -1187,7 +1203,7 @@ mod tests {
         let run = |evidence, field| {
             let mut normals = field_normals.clone();
             let params = OrientationParams { evidence, global_sign: false, ..FLIP };
-            check_orientation(&points, &mut normals, &index, params, PointContext { planes: None, field });
+            check_orientation(&points, &mut normals, &index, params, PointContext { planes: None, field, near: None });
             (share_right(&normals, false), share_right(&normals, true))
         };
         let (neighbours_outer, neighbours_inner) = run(SignEvidence::Neighbours, None);

@@ -393,7 +393,7 @@ fn checked(terms: LossTerms, t: usize) -> Result<LossTerms, FitError> {
 const SIDE_SEED: u64 = 0x5052_4f42_4553;
 
 fn add_terms(a: LossTerms, b: LossTerms, w: f64) -> LossTerms {
-    LossTerms { sd: a.sd + w * b.sd, v: a.v + w * b.v, d: a.d + w * b.d, n: a.n + w * b.n, raw_distance: a.raw_distance + w * b.raw_distance, total: a.total + w * b.total }
+    LossTerms { sd: a.sd + w * b.sd, v: a.v + w * b.v, d: a.d + w * b.d, n: a.n + w * b.n, raw_distance: a.raw_distance + w * b.raw_distance, eikonal: a.eikonal + w * b.eikonal, total: a.total + w * b.total }
 }
 
 /// The field samples at `targets` and their Eq.-12 normals (inward) from `field`.
@@ -467,9 +467,17 @@ fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], field: &FieldSampl
         global_sign: config.orient_globally,
         flip_threshold: config.orient_by_visibility.then_some(config.orientation_threshold),
     };
+    // the final sign rules run where the visibility check flips (not where the signs faced
+    // known viewpoints), on one set of neighbourhoods, which the check's sheets share
+    let checked = viewpoints.is_none() && config.orient_by_visibility;
+    let any_rule = config.orient_stacked_layers || config.orient_by_parity || config.orient_lone_points || config.orient_weak_field;
+    let near = (checked && any_rule).then(|| Neighbourhoods::new(points, &index));
     let mut check = match viewpoints {
         Some(views) => face_viewpoints(points, &mut normals, views),
-        None => check_orientation(points, &mut normals, &index, params, PointContext { planes: planes.as_deref(), field: Some(f) }),
+        None => {
+            let context = PointContext { planes: planes.as_deref(), field: Some(f), near: near.as_ref() };
+            check_orientation(points, &mut normals, &index, params, context)
+        }
     };
     let blended = if config.jet_directions {
         // each point's jet among the points on its side: the two sides of a thin wall apart
@@ -496,11 +504,6 @@ fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], field: &FieldSampl
     } else {
         BlendCounts::default()
     };
-    // the final sign rules run where the visibility check flips (not where the signs faced
-    // known viewpoints), on one set of neighbourhoods
-    let checked = viewpoints.is_none() && config.orient_by_visibility;
-    let any_rule = config.orient_stacked_layers || config.orient_by_parity || config.orient_lone_points || config.orient_weak_field;
-    let near = (checked && any_rule).then(|| Neighbourhoods::new(points, &index));
     let stacked_layer_turns = match &near {
         Some(near) if config.orient_stacked_layers => {
             let field = FieldCrossings { values: f, max_share: config.stacked_layer_field_share as f32 };

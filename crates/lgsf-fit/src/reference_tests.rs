@@ -2,7 +2,7 @@
 //! forward pass written from the documented parameter layout, spatial gradients by central
 //! differences of it, and weight gradients by central differences of whole losses.
 
-use crate::losses::{project, query_loss, raw_distance_term, sd_term, LossWeights, QueryRow, V3};
+use crate::losses::{eikonal_term, project, query_loss, raw_distance_term, sd_term, LossWeights, QueryRow, V3};
 use crate::network::{Architecture, Mlp, Workspace};
 use crate::train::{Trainer, TrainingSet};
 use crate::{FitConfig, Preset};
@@ -147,6 +147,8 @@ fn check_training_step_gradient(near_normal_gradient: bool) {
     config.points_per_step = 10;
     config.lambda_d = 0.3;
     config.raw_distance_weight = 0.2;
+    config.eikonal_weight = 0.4;
+    config.eikonal_floor = 0.6;
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let points = random_points(60, &mut rng);
     let queries: Vec<[f32; 3]> = points.iter().map(|p| p.map(|v| v + rng.gen_range(-0.02f32..0.02))).collect();
@@ -173,9 +175,12 @@ fn check_training_step_gradient(near_normal_gradient: bool) {
     let near_grads = trainer.near_grads.clone();
     let targets = trainer.targets.clone();
     let nscales = targets.len() / bq;
-    let weights = LossWeights { sd_projected: 10.0, lambda_d: 0.3, lambda_n: 0.01, rho: 60.0, raw_distance: 0.2 };
+    let weights = LossWeights { sd_projected: 10.0, lambda_d: 0.3, lambda_n: 0.01, rho: 60.0, raw_distance: 0.2, eikonal: 0.4, eikonal_floor: 0.6 };
     let loss = |params: &[f64]| -> f64 {
         let mut total = 0.0;
+        // the eikonal term's mean over queries and raw points together
+        let eikonal = batch.iter().map(|p| eikonal_term(reference_g(arch, params, p.map(|v| v as f64)), weights.eikonal_floor).0).sum::<f64>();
+        total += weights.eikonal * eikonal / batch.len() as f64;
         for r in 0..bq {
             let q = batch[r].map(|v| v as f64);
             let (f, g) = (reference_f(arch, params, q), reference_g(arch, params, q));

@@ -179,6 +179,8 @@ impl Trainer {
                 lambda_n: config.lambda_n as f64,
                 rho: config.rho as f64,
                 raw_distance: config.raw_distance_weight as f64,
+                eikonal: config.eikonal_weight as f64,
+                eikonal_floor: config.eikonal_floor as f64,
             },
             first: Workspace::new(arch, bq + bp),
             near_pass: config.near_normal_gradient.then(|| Workspace::new(arch, bq)),
@@ -284,7 +286,16 @@ impl Trainer {
             g_near: near_grads[r],
             targets: &targets[r * nscales..(r + 1) * nscales],
         };
-        let terms = step_loss(bq, row, &f1[bq..bq + bp], &self.weights, &mut self.query_grads, &mut self.df_raw, &mut self.row_terms);
+        let terms = step_loss(
+            bq,
+            row,
+            &f1[bq..bq + bp],
+            &g1[3 * bq..3 * (bq + bp)],
+            &self.weights,
+            &mut self.query_grads,
+            (&mut self.df_raw, &mut self.dg[3 * bq..]),
+            &mut self.row_terms,
+        );
         for (r, qg) in self.query_grads.iter().enumerate() {
             self.df[r] = qg.f as f32;
             self.df2[r] = qg.f_proj as f32;
@@ -295,7 +306,6 @@ impl Trainer {
             }
         }
         self.df[bq..].copy_from_slice(&self.df_raw);
-        self.dg[3 * bq..].fill(0.0);
 
         self.grad.fill(0.0);
         self.net.backward(&mut self.second, &self.df2, &self.dg2, &mut self.grad);
