@@ -353,8 +353,8 @@ pub struct FitConfig {
     /// After those (when the visibility check flips), the points where the field is weak
     /// (`|grad f|` under 0.3 of a signed distance's, as between the close sides of a thin part
     /// it flattened) take the sign of their layer, grown out from the points where it is
-    /// strong and the views back the sign (BENCHMARKS.md, "Signs where the field is weak"). Off for noisy clouds in every
-    /// preset (`noisy_orient_weak_field`): not measured there.
+    /// strong and the views back the sign (BENCHMARKS.md, "Signs where the field is weak").
+    /// Off for noisy clouds in every preset (`noisy_orient_weak_field`): not measured there.
     pub orient_weak_field: bool,
     /// Where the scanner stood, in the input's coordinates: every normal is turned to face
     /// it (`n . (viewpoint - p) >= 0`) instead of taking the visibility check's sign. For a

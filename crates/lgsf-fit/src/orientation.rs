@@ -660,11 +660,12 @@ fn parity_turns(points: &[[f32; 3]], normals: &[[f32; 3]], near: &Neighbourhoods
 /// because the field is weak at them (`gradient_norms` below `WEAK_FIELD_GRADIENT`) and their
 /// layer says otherwise. The signs of the points where the field is strong and the views back
 /// them (`confidence` above `WEAK_SOURCE_MIN_CONFIDENCE`) are grown into the weak ones, in
-/// rounds (the other strong points keep their signs and take no part): a weak point takes the sign of its mates (of its
-/// `WEAK_NEIGHBOURS` nearest, those within `WEAK_MAX_OFFSET` spacings of its tangent plane
-/// whose line agrees with its own by `SHEET_MIN_COSINE`, either way) that are decided, each in
-/// the point's frame, when at least `WEAK_MIN_VOTES` more agree than disagree and that is
-/// `WEAK_AGREEMENT` of them; decided, it counts for its own weak mates in the next round.
+/// rounds (the other strong points keep their signs and take no part): a weak point takes
+/// the sign of its mates (of its `WEAK_NEIGHBOURS` nearest, those within `WEAK_MAX_OFFSET`
+/// spacings of its tangent plane whose line agrees with its own by `SHEET_MIN_COSINE`, either
+/// way) that are decided, each in the point's frame, when at least `WEAK_MIN_VOTES` more
+/// agree than disagree and that is `WEAK_AGREEMENT` of them; decided, it counts for its own
+/// weak mates in the next round.
 /// Each round decides from the previous rounds' decisions only, so the result does not depend
 /// on the order of the points. Weak points no strong region reaches keep their signs.
 fn weak_field_turns(points: &[[f32; 3]], normals: &[[f32; 3]], near: &Neighbourhoods, gradient_norms: &[f32], confidence: &[f32]) -> Vec<bool> {
