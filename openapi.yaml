@@ -257,7 +257,9 @@ paths:
         lone_point_turns (normals turned because nearly all of their nearest
         points, trusted by the views, faced the other way), weak_field_turns (normals
         turned last where the field's gradient is weak, to the sign of their layer grown
-        out from where it is strong), steps_run
+        out from where it is strong), weak_share (the share of points where the first
+        field's |grad f| is under weak_refit_floor), weak_refit (whether that share called
+        for a second fit with the eikonal term, whose field then gave the outputs), steps_run
         (training steps of all rounds together), stop_reason (max_iter, converged or
         time_budget, for the field's training) and rounds (each round's steps_run, max_iter,
         stop_reason and convergence checks). field.safetensors is the fitted field (float32

@@ -11,7 +11,7 @@ const MAX_DENOISE_ROUNDS: usize = 10;
 const MAX_TIME_BUDGET_S: f64 = 30.0 * 86_400.0;
 
 /// The fields the noisy profile replaces, with their `noisy_*` counterparts.
-const NOISY_COUNTERPARTS: [(&str, &str); 16] = [
+const NOISY_COUNTERPARTS: [(&str, &str); 17] = [
     ("max_iter", "noisy_max_iter"),
     ("knn_k", "noisy_knn_k"),
     ("kappa", "noisy_kappa"),
@@ -28,6 +28,7 @@ const NOISY_COUNTERPARTS: [(&str, &str); 16] = [
     ("local_fit", "noisy_local_fit"),
     ("jet_directions", "noisy_jet_directions"),
     ("eikonal_weight", "noisy_eikonal_weight"),
+    ("weak_refit_share", "noisy_weak_refit_share"),
 ];
 
 /// What a fit produces beyond the fitted field.
@@ -169,6 +170,19 @@ pub struct FitConfig {
     /// The lower end of the eikonal term's band, in (0, 1]: 1 holds |grad f| at 1, as for a
     /// signed distance; lower only keeps the field from flattening.
     pub eikonal_floor: f32,
+    /// Fit a cloud a second time, from the same start with the eikonal term on
+    /// (`weak_refit_weight`, floor `weak_refit_floor`), when more than this share of its points
+    /// came out of the first field with |grad f| below `weak_refit_floor` (a field that
+    /// flattened; BENCHMARKS.md, "A second fit for a field that flattened"); the second field
+    /// replaces the first. `None` never refits, nor does a fit with a `time_budget_s`.
+    pub weak_refit_share: Option<f64>,
+    /// `weak_refit_share` for a noisy cloud.
+    pub noisy_weak_refit_share: Option<f64>,
+    /// The eikonal term's weight in the second fit of `weak_refit_share`.
+    pub weak_refit_weight: f32,
+    /// The |grad f| below which a point of the first field is weak, and the eikonal term's
+    /// floor in the second fit, in (0, 1].
+    pub weak_refit_floor: f32,
     /// Differentiate L_d through n_p, the field's normal at each query's nearest raw point
     /// (one more backward pass per step); false holds n_p constant within each step.
     pub near_normal_gradient: bool,
@@ -416,6 +430,10 @@ impl FitConfig {
             eikonal_weight: 0.0,
             noisy_eikonal_weight: 0.0,
             eikonal_floor: 1.0,
+            weak_refit_share: None,
+            noisy_weak_refit_share: None,
+            weak_refit_weight: 0.5,
+            weak_refit_floor: 0.3,
             near_normal_gradient: false,
             rho: 60.0,
             learning_rate: 1e-3,
@@ -761,13 +779,20 @@ impl FitConfig {
             self.raw_distance_weight,
             self.eikonal_weight,
             self.noisy_eikonal_weight,
+            self.weak_refit_weight,
             self.rho,
         ];
         if !weights.iter().all(|w| w.is_finite() && *w >= 0.0) {
-            return fail("sd_projected_weight, lambda_d, lambda_n, raw_distance_weight, eikonal_weight, noisy_eikonal_weight and rho must be finite and non-negative");
+            return fail("sd_projected_weight, lambda_d, lambda_n, raw_distance_weight, eikonal_weight, noisy_eikonal_weight, weak_refit_weight and rho must be finite and non-negative");
         }
         if !(self.eikonal_floor > 0.0 && self.eikonal_floor <= 1.0) {
             return fail("eikonal_floor must be in (0, 1]");
+        }
+        if !(self.weak_refit_floor > 0.0 && self.weak_refit_floor <= 1.0) {
+            return fail("weak_refit_floor must be in (0, 1]");
+        }
+        if [self.weak_refit_share, self.noisy_weak_refit_share].iter().flatten().any(|s| !(0.0..=1.0).contains(s)) {
+            return fail("weak_refit_share and noisy_weak_refit_share must be in [0, 1]");
         }
         Ok(())
     }
@@ -802,8 +827,17 @@ impl FitConfig {
             orient_weak_field: self.noisy_orient_weak_field,
             jet_directions: self.noisy_jet_directions,
             eikonal_weight: self.noisy_eikonal_weight,
+            weak_refit_share: self.noisy_weak_refit_share,
             ..self.clone()
         }
+    }
+
+    /// The configuration of the second fit `weak_refit_share` asks for after a first field
+    /// with `weak_share` of its points weak: the eikonal term on at `weak_refit_weight` with
+    /// floor `weak_refit_floor`; `None` when no second fit is due.
+    pub fn weak_refit(&self, weak_share: f64) -> Option<Self> {
+        let due = self.time_budget_s.is_none() && self.weak_refit_share.is_some_and(|share| weak_share > share);
+        due.then(|| Self { eikonal_weight: self.weak_refit_weight, eikonal_floor: self.weak_refit_floor, ..self.clone() })
     }
 
     /// The network shape this configuration asks for.
@@ -886,6 +920,30 @@ mod tests {
         assert_eq!((c.eikonal_weight, c.adapted_to_noise(1.0).eikonal_weight), (0.1, 0.1), "given alone, for every cloud");
         let c = FitConfig::from_params(&serde_json::json!({"eikonal_weight": 0.1, "noisy_eikonal_weight": 0.0})).unwrap();
         assert_eq!((c.adapted_to_noise(0.0).eikonal_weight, c.adapted_to_noise(1.0).eikonal_weight), (0.1, 0.0));
+    }
+
+    #[test]
+    fn a_field_is_fitted_again_with_the_eikonal_term_only_above_its_weak_share() {
+        let c = FitConfig::from_params(&serde_json::json!({"weak_refit_share": 0.1})).unwrap();
+        assert!(c.weak_refit(0.1).is_none(), "at the share itself: no second fit");
+        let refit = c.weak_refit(0.11).expect("above it: a second fit");
+        assert_eq!((refit.eikonal_weight, refit.eikonal_floor), (0.5, 0.3));
+        assert_eq!(FitConfig { eikonal_weight: 0.0, eikonal_floor: 1.0, ..refit }, c, "nothing else changes");
+        let c = FitConfig::from_params(&serde_json::json!({"weak_refit_share": 0.0, "weak_refit_weight": 0.2, "weak_refit_floor": 0.5})).unwrap();
+        assert_eq!(c.weak_refit(0.01).map(|r| (r.eikonal_weight, r.eikonal_floor)), Some((0.2, 0.5)));
+        assert!(c.weak_refit(0.0).is_none(), "share 0 refits a field with any weak point, not one with none");
+        let budgeted = FitConfig::from_params(&serde_json::json!({"weak_refit_share": 0.1, "time_budget_s": 60.0})).unwrap();
+        assert!(budgeted.weak_refit(1.0).is_none(), "a budget is planned for one field");
+        let off = FitConfig::from_params(&serde_json::json!({"weak_refit_share": null})).unwrap();
+        assert!(off.weak_refit(1.0).is_none());
+        assert_eq!(c.adapted_to_noise(1.0).weak_refit_share, Some(0.0), "given alone, for every cloud");
+        let c = FitConfig::from_params(&serde_json::json!({"weak_refit_share": 0.1, "noisy_weak_refit_share": null})).unwrap();
+        assert_eq!((c.adapted_to_noise(0.0).weak_refit_share, c.adapted_to_noise(1.0).weak_refit_share), (Some(0.1), None));
+        for bad in [serde_json::json!({"weak_refit_share": 1.5}), serde_json::json!({"noisy_weak_refit_share": -0.1}), serde_json::json!({"weak_refit_floor": 0.0}),
+            serde_json::json!({"weak_refit_floor": 1.5}), serde_json::json!({"weak_refit_weight": -1.0})]
+        {
+            assert!(FitConfig::from_params(&bad).is_err(), "{bad}");
+        }
     }
 
     #[test]

@@ -135,13 +135,20 @@ pub struct FitSummary {
     /// distance's) because their layer, grown out from where it is strong, faces the other
     /// way (`FitConfig::orient_weak_field`); not in `orientation_flipped`.
     pub weak_field_turns: usize,
-    /// Training steps run, all rounds together (the field and every denoising refit).
+    /// Share of the points (outliers left out) where the first field's |grad f| is below
+    /// `FitConfig::weak_refit_floor`.
+    pub weak_share: f64,
+    /// Whether that share called for a second fit with the eikonal term
+    /// (`FitConfig::weak_refit_share`), whose field then gave the outputs.
+    pub weak_refit: bool,
+    /// Training steps run, all rounds together (the field, its second fit, every denoising refit).
     pub steps_run: usize,
-    /// Why the field's training (the first round) ended.
+    /// Why the training of the field the outputs came from ended.
     pub stop_reason: StopReason,
-    /// Each round of training: the field, then every denoising refit.
+    /// Each round of training: the field, its second fit (`weak_refit`), then every denoising refit.
     pub rounds: Vec<TrainingRound>,
-    /// The configuration used (after the noisy profile, if applied).
+    /// The configuration used (after the noisy profile, if applied; with the eikonal term of
+    /// the second fit when `weak_refit`).
     pub config: FitConfig,
     /// Seconds per stage, in order.
     pub stage_seconds: Vec<(Stage, f64)>,

@@ -91,6 +91,9 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
         of_all.iter().zip(&outliers).filter(|(_, &o)| o == want_outliers).map(|(v, _)| *v).collect()
     };
     let inlier_views = viewpoints.as_ref().map(|v| split(v, false));
+    // a second fit (`weak_refit_share`) starts again from here, so that it is the fit it
+    // would have been with the eikonal term on from the start
+    let fresh_rng = rng.clone();
     let input = FitInput::new(&unit, config, &mut stages, &mut rng)?;
     // measured on the points the field is fitted to, so at the spacing the fit sees
     let noise_ratio = cloud_noise_ratio(&input.points, &input.index);
@@ -99,16 +102,32 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
     let training_rounds = 1 + if config.wants(Task::Denoise) { config.denoise_rounds } else { 0 };
     let field = fit_field(input, config, init, training_rounds, &mut stages, cancel, &mut rng)?;
     let mut training = vec![field.round.clone()];
+    let (own, inward) = stages.run(Stage::Inference, |st| {
+        st.report(Stage::Inference, 0, 1, None);
+        Ok(infer(&field, &unit, config))
+    })?;
+    let weak_share = share_below(&own.gradient_norm, config.weak_refit_floor);
+    let (config, field, own, inward) = match config.weak_refit(weak_share) {
+        Some(refit) => {
+            rng = fresh_rng;
+            let input = FitInput::new(&unit, &refit, &mut stages, &mut rng)?;
+            let field = fit_field(input, &refit, init, training_rounds, &mut stages, cancel, &mut rng)?;
+            training.push(field.round.clone());
+            let (own, inward) = stages.run(Stage::Inference, |_| Ok(infer(&field, &unit, &refit)))?;
+            (refit, field, own, inward)
+        }
+        None => (config.clone(), field, own, inward),
+    };
+    let config = &config;
+    let weak_refit = training.len() > 1;
     let query_points = field.query_set_size;
     let fit_points = field.points.len();
     let final_loss = field.final_loss;
 
-    let (own, inward, oriented) = stages.run(Stage::Inference, |st| {
-        st.report(Stage::Inference, 0, 1, None);
-        let (own, inward) = infer(&field, &unit, config);
+    let oriented = stages.run(Stage::Inference, |st| {
         let oriented = oriented_outward(&unit, &inward, &own, inlier_views.as_deref(), config);
         st.report(Stage::Inference, 1, 1, None);
-        Ok((own, inward, oriented))
+        Ok(oriented)
     })?;
     let Oriented { normals: inlier_normals, check: orientation, local_fit_points, blended, stacked_layer_turns, parity_turns, lone_point_turns, weak_field_turns } = oriented;
     // Outliers take the field's normal at their place, turned as the cloud was (or to face
@@ -190,9 +209,11 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
             parity_turns,
             lone_point_turns,
             weak_field_turns,
+            weak_share,
+            weak_refit,
             mean_confidence,
             steps_run: training.iter().map(|r| r.steps_run).sum(),
-            stop_reason: training[0].stop_reason,
+            stop_reason: training[usize::from(weak_refit)].stop_reason,
             rounds: training,
             config: config.clone(),
             stage_seconds: stages.seconds,
@@ -348,6 +369,11 @@ fn fit_field(
         let round = TrainingRound { steps_run, max_iter: config.max_iter, stop_reason, probe_changes };
         Ok(FittedField { net: trainer.net, points: fit_points, queries: first_copy, query_set_size, final_loss, round })
     })
+}
+
+/// The share of `values` below `threshold` (0 when there are none).
+fn share_below(values: &[f32], threshold: f32) -> f64 {
+    values.iter().filter(|&&v| v < threshold).count() as f64 / values.len().max(1) as f64
 }
 
 /// The loss terms of the last few steps of a line of training.

@@ -284,6 +284,34 @@ fn same_seed_and_threads_give_identical_output() {
     assert_ne!(a.normals, other.normals);
 }
 
+/// A first field weak over more than `weak_refit_share` of the cloud is fitted again from the
+/// same start with the eikonal term on: the outputs are those of a fit with the term on from
+/// the start, and both rounds are counted; at the share itself there is no second fit.
+#[test]
+fn a_weak_field_is_fitted_again_with_the_eikonal_term() {
+    // a thin shell: after 100 steps about half its points have |grad f| under 1 (none under 0.5)
+    let (cloud, _) = bowl(2000, 5);
+    let c = FitConfig { weak_refit_floor: 1.0, ..config(&[Task::Normals], 100) };
+    let plain = fit(&cloud, &c, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    let share = plain.summary.weak_share;
+    assert!(share > 0.2 && share < 0.8 && !plain.summary.weak_refit, "{share}");
+    let at_share = fit(&cloud, &FitConfig { weak_refit_share: Some(share), ..c.clone() }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    assert_eq!((at_share.normals, at_share.summary.weak_refit, at_share.summary.steps_run), (plain.normals.clone(), false, 100));
+    let fits = Mutex::new(0);
+    let count_fits = |p: &Progress| {
+        if p.stage == Stage::Fitting && p.step == 0 {
+            *fits.lock().unwrap() += 1;
+        }
+    };
+    let refit = fit(&cloud, &FitConfig { weak_refit_share: Some(share / 2.0), ..c.clone() }, &count_fits, &CancelToken::new()).unwrap();
+    let with_term = fit(&cloud, &FitConfig { eikonal_weight: 0.5, eikonal_floor: 1.0, ..c }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    assert!(refit.summary.weak_refit && refit.summary.weak_share == share);
+    assert_eq!(refit.normals, with_term.normals, "the second fit is the fit with the term from the start");
+    assert_ne!(refit.normals, plain.normals);
+    assert_eq!((refit.summary.steps_run, refit.summary.rounds.len(), *fits.lock().unwrap()), (200, 2, 2));
+    assert_eq!((refit.summary.config.eikonal_weight, refit.summary.config.eikonal_floor), (0.5, 1.0));
+}
+
 #[test]
 fn a_settled_fit_stops_early_the_same_way_every_time() {
     let (cloud, truth) = sphere(2000, 2.0, 0.02, 6);

@@ -87,6 +87,10 @@ struct ShapeResult {
     orientation_flipped: Option<usize>,
     /// Mean confidence in the normals' signs.
     mean_confidence: Option<f64>,
+    /// Share of points where the first field is weak.
+    weak_share: Option<f64>,
+    /// Whether the cloud was fitted a second time because of it.
+    weak_refit: Option<bool>,
     chamfer_l1: Option<f64>,
     normal_consistency: Option<f64>,
     f_score: Option<f64>,
@@ -181,6 +185,8 @@ fn evaluate_normals(args: &EvalArgs, config: &FitConfig, init: Option<&StoredFie
         within_90: pgp_at(&errors.pgp_oriented, 90.0),
         orientation_flipped: Some(out.summary.orientation_flipped),
         mean_confidence: Some(out.summary.mean_confidence),
+        weak_share: Some(out.summary.weak_share),
+        weak_refit: Some(out.summary.weak_refit),
         ..ShapeResult::default()
     };
     if let (Some(mesh_dir), Some(mesh)) = (&args.meshes, &out.mesh) {
