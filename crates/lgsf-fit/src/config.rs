@@ -433,7 +433,8 @@ impl FitConfig {
             weak_refit_share: None,
             noisy_weak_refit_share: None,
             weak_refit_weight: 0.5,
-            weak_refit_floor: 0.3,
+            // weak as the weak-field sign rule counts it
+            weak_refit_floor: crate::orientation::WEAK_FIELD_GRADIENT,
             near_normal_gradient: false,
             rho: 60.0,
             learning_rate: 1e-3,

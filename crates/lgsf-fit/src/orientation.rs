@@ -177,7 +177,7 @@ const LONE_MIN_TRUST: f32 = 0.65;
 /// `|grad f|` (in the fit's normalized frame, where a signed distance has 1) below which the
 /// field is weak at a point: flattened between the close sides of a thin part, its sign
 /// there says little (BENCHMARKS.md, "Signs where the field is weak").
-const WEAK_FIELD_GRADIENT: f32 = 0.3;
+pub(crate) const WEAK_FIELD_GRADIENT: f32 = 0.3;
 
 /// Nearest points (the point excluded) among which a weak point's layer mates are found.
 const WEAK_NEIGHBOURS: usize = 16;

@@ -123,6 +123,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
     let query_points = field.query_set_size;
     let fit_points = field.points.len();
     let final_loss = field.final_loss;
+    let stop_reason = field.round.stop_reason;
 
     let oriented = stages.run(Stage::Inference, |st| {
         let oriented = oriented_outward(&unit, &inward, &own, inlier_views.as_deref(), config);
@@ -213,7 +214,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
             weak_refit,
             mean_confidence,
             steps_run: training.iter().map(|r| r.steps_run).sum(),
-            stop_reason: training[usize::from(weak_refit)].stop_reason,
+            stop_reason,
             rounds: training,
             config: config.clone(),
             stage_seconds: stages.seconds,
