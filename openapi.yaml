@@ -259,7 +259,11 @@ paths:
         turned last where the field's gradient is weak, to the sign of their layer grown
         out from where it is strong), weak_share (the share of points where the first
         field's |grad f| is under weak_refit_floor), weak_refit (whether that share called
-        for a second fit with the eikonal term, whose field then gave the outputs), steps_run
+        for a second fit with the eikonal term), weak_refit_kept (whether that second field,
+        its signs agreeing better with one closed surface, gave the outputs),
+        winding_ambiguity (mean distance of the oriented cloud's winding number from the
+        nearer of 0 and 1 at probes away from the points; null without such probes),
+        steps_run
         (training steps of all rounds together), stop_reason (max_iter, converged or
         time_budget, for the field's training) and rounds (each round's steps_run, max_iter,
         stop_reason and convergence checks). field.safetensors is the fitted field (float32

@@ -174,7 +174,9 @@ pub struct FitConfig {
     /// (`weak_refit_weight`, floor `weak_refit_floor`), when more than this share of its points
     /// came out of the first field with |grad f| below `weak_refit_floor` (a field that
     /// flattened; BENCHMARKS.md, "A second fit for a field that flattened"); the second field
-    /// replaces the first. `None` never refits, nor does a fit with a `time_budget_s`.
+    /// replaces the first where its oriented normals' signs agree better with one closed
+    /// surface (a lower `winding_ambiguity`). `None` never refits, nor does a fit with a
+    /// `time_budget_s`.
     pub weak_refit_share: Option<f64>,
     /// `weak_refit_share` for a noisy cloud.
     pub noisy_weak_refit_share: Option<f64>,
@@ -596,6 +598,11 @@ impl FitConfig {
                 jet_blend: true,
                 jet_bias_field_excess: 0.001,
                 jet_blend_plane_neighbours: 10,
+                // a clean or low-noise cloud whose field flattened over more than a tenth of
+                // its points is fitted again with the eikonal term, and the field whose signs
+                // agree better with one closed surface is kept (BENCHMARKS.md, "Which of the
+                // two fields to keep")
+                weak_refit_share: Some(0.1),
                 ..small_batch.clone()
             },
             // 1,500 steps for every cloud from the learned initialization; on clean and

@@ -139,8 +139,17 @@ pub struct FitSummary {
     /// `FitConfig::weak_refit_floor`.
     pub weak_share: f64,
     /// Whether that share called for a second fit with the eikonal term
-    /// (`FitConfig::weak_refit_share`), whose field then gave the outputs.
+    /// (`FitConfig::weak_refit_share`).
     pub weak_refit: bool,
+    /// Whether the second fit's field was kept and gave the outputs: its oriented normals'
+    /// `winding_ambiguity` came out below the first field's.
+    pub weak_refit_kept: bool,
+    /// How far the oriented cloud's winding number falls from a clear inside or outside, at
+    /// probes away from the points (mean distance from the nearer of 0 and 1): near 0 where
+    /// the signs agree with one closed surface, higher where regions face the wrong way; above
+    /// 0 for an open surface even when right (`lgsf_geom::winding_ambiguity`). `None` when no
+    /// probe lies clear of the points.
+    pub winding_ambiguity: Option<f64>,
     /// Training steps run, all rounds together (the field, its second fit, every denoising refit).
     pub steps_run: usize,
     /// Why the training of the field the outputs came from ended.
@@ -148,7 +157,7 @@ pub struct FitSummary {
     /// Each round of training: the field, its second fit (`weak_refit`), then every denoising refit.
     pub rounds: Vec<TrainingRound>,
     /// The configuration used (after the noisy profile, if applied; with the eikonal term of
-    /// the second fit when `weak_refit`).
+    /// the second fit when `weak_refit_kept`).
     pub config: FitConfig,
     /// Seconds per stage, in order.
     pub stage_seconds: Vec<(Stage, f64)>,

@@ -8,7 +8,7 @@ use crate::network::{Mlp, Workspace};
 use crate::orientation::{check_orientation, face_viewpoints, turn_by_parity, turn_lone_signs, turn_stacked_layers, turn_weak_field_signs, FieldCrossings, Neighbourhoods, OrientationCheck, OrientationParams, PointContext};
 use crate::train::{Schedule, Trainer, TrainingSet};
 use crate::{CancelToken, FitConfig, Init, FitError, FitOutput, FitSummary, LossTerms, OrientationSource, Progress, ProgressFn, SignEvidence, Stage, StoredField, Task, TrainingRound};
-use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, adaptive_jets, find_outliers, local_planes, cloud_noise_ratio, noise_neighbours, GridSpec, Normalization, OutlierRule, PointIndex, QuerySampling};
+use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, adaptive_jets, find_outliers, local_planes, cloud_noise_ratio, noise_neighbours, winding_ambiguity, GridSpec, Normalization, OutlierRule, PointIndex, QuerySampling, WindingParams};
 use lgsf_io::{PointCloud, TriangleMesh};
 use rand::seq::index::sample;
 use rand::SeedableRng;
@@ -28,6 +28,31 @@ struct FittedField {
     final_loss: LossTerms,
     /// How the training went.
     round: TrainingRound,
+}
+
+/// A fitted field with its configuration, what inference took from it at the points, their
+/// oriented normals, and how well those normals' signs agree with one closed surface.
+struct Candidate {
+    config: FitConfig,
+    field: FittedField,
+    own: FieldSample,
+    inward: Vec<[f32; 3]>,
+    oriented: Oriented,
+    /// `lgsf_geom::winding_ambiguity` of the oriented normals.
+    winding_ambiguity: Option<f64>,
+}
+
+impl Candidate {
+    /// Infers and orients the normals of `field` (fitted with `config`) at the normalized
+    /// points `unit`, and scores their signs.
+    fn of(field: FittedField, config: &FitConfig, unit: &[[f32; 3]], viewpoints: Option<&[[f32; 3]]>) -> Self {
+        let (own, inward) = infer(&field, unit, config);
+        let oriented = oriented_outward(unit, &inward, &own, viewpoints, config);
+        // the same probes for every field of the cloud, drawn apart from the fit's own draws
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed ^ WINDING_SEED);
+        let winding_ambiguity = winding_ambiguity(unit, &oriented.normals, &WindingParams::default(), &mut rng);
+        Self { config: config.clone(), field, own, inward, oriented, winding_ambiguity }
+    }
 }
 
 /// Stage timer that also reports stage boundaries.
@@ -102,22 +127,31 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
     let training_rounds = 1 + if config.wants(Task::Denoise) { config.denoise_rounds } else { 0 };
     let field = fit_field(input, config, init, training_rounds, &mut stages, cancel, &mut rng)?;
     let mut training = vec![field.round.clone()];
-    let (own, inward) = stages.run(Stage::Inference, |st| {
+    let first = stages.run(Stage::Inference, |st| {
         st.report(Stage::Inference, 0, 1, None);
-        Ok(infer(&field, &unit, config))
+        Ok(Candidate::of(field, config, &unit, inlier_views.as_deref()))
     })?;
-    let weak_share = share_below(&own.gradient_norm, config.weak_refit_floor);
-    let (config, field, own, inward) = match config.weak_refit(weak_share) {
+    let weak_share = share_below(&first.own.gradient_norm, config.weak_refit_floor);
+    let (chosen, weak_refit_kept) = match config.weak_refit(weak_share) {
         Some(refit) => {
             rng = fresh_rng;
             let input = FitInput::new(&unit, &refit, &mut stages, &mut rng)?;
             let field = fit_field(input, &refit, init, training_rounds, &mut stages, cancel, &mut rng)?;
             training.push(field.round.clone());
-            let (own, inward) = stages.run(Stage::Inference, |_| Ok(infer(&field, &unit, &refit)))?;
-            (refit, field, own, inward)
+            let second = stages.run(Stage::Inference, |_| Ok(Candidate::of(field, &refit, &unit, inlier_views.as_deref())))?;
+            // the term can leave a field's signs worse (BENCHMARKS.md, "Which of the two
+            // fields to keep"): the second is kept where its signs agree better with one
+            // closed surface
+            if keeps_second(first.winding_ambiguity, second.winding_ambiguity) {
+                (second, true)
+            } else {
+                (first, false)
+            }
         }
-        None => (config.clone(), field, own, inward),
+        None => (first, false),
     };
+    stages.report(Stage::Inference, 1, 1, None);
+    let Candidate { config, field, own, inward, oriented, winding_ambiguity } = chosen;
     let config = &config;
     let weak_refit = training.len() > 1;
     let query_points = field.query_set_size;
@@ -125,11 +159,6 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
     let final_loss = field.final_loss;
     let stop_reason = field.round.stop_reason;
 
-    let oriented = stages.run(Stage::Inference, |st| {
-        let oriented = oriented_outward(&unit, &inward, &own, inlier_views.as_deref(), config);
-        st.report(Stage::Inference, 1, 1, None);
-        Ok(oriented)
-    })?;
     let Oriented { normals: inlier_normals, check: orientation, local_fit_points, blended, stacked_layer_turns, parity_turns, lone_point_turns, weak_field_turns } = oriented;
     // Outliers take the field's normal at their place, turned as the cloud was (or to face
     // their viewpoint), and no evidence for its sign.
@@ -212,6 +241,8 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
             weak_field_turns,
             weak_share,
             weak_refit,
+            weak_refit_kept,
+            winding_ambiguity,
             mean_confidence,
             steps_run: training.iter().map(|r| r.steps_run).sum(),
             stop_reason,
@@ -419,6 +450,16 @@ fn checked(terms: LossTerms, t: usize) -> Result<LossTerms, FitError> {
 /// Mixed into the seed for the random stream of the convergence probes and branches.
 const SIDE_SEED: u64 = 0x5052_4f42_4553;
 
+/// Whether the second field replaces the first: only on the evidence of a lower winding
+/// ambiguity for both.
+fn keeps_second(first: Option<f64>, second: Option<f64>) -> bool {
+    matches!((first, second), (Some(a), Some(b)) if b < a)
+}
+
+/// Mixed into the seed for the winding-number probes, so that drawing them leaves the fit's
+/// own random draws as they were.
+const WINDING_SEED: u64 = 0x5749_4e44_494e_47;
+
 fn add_terms(a: LossTerms, b: LossTerms, w: f64) -> LossTerms {
     LossTerms { sd: a.sd + w * b.sd, v: a.v + w * b.v, d: a.d + w * b.d, n: a.n + w * b.n, raw_distance: a.raw_distance + w * b.raw_distance, eikonal: a.eikonal + w * b.eikonal, total: a.total + w * b.total }
 }
@@ -565,4 +606,17 @@ fn extract_mesh(net: &Mlp, positions: &[[f64; 3]], norm: &Normalization, config:
         *v = norm.from_unit(v.map(|c| c as f32));
     }
     mesh
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_second_field_is_kept_only_on_a_lower_ambiguity_for_both() {
+        assert!(keeps_second(Some(0.05), Some(0.01)));
+        assert!(!keeps_second(Some(0.05), Some(0.05)), "a tie keeps the first");
+        assert!(!keeps_second(Some(0.01), Some(0.05)));
+        assert!(!keeps_second(None, Some(0.01)) && !keeps_second(Some(0.05), None) && !keeps_second(None, None), "no probes, no evidence");
+    }
 }

@@ -285,8 +285,10 @@ fn same_seed_and_threads_give_identical_output() {
 }
 
 /// A first field weak over more than `weak_refit_share` of the cloud is fitted again from the
-/// same start with the eikonal term on: the outputs are those of a fit with the term on from
-/// the start, and both rounds are counted; at the share itself there is no second fit.
+/// same start with the eikonal term on, the second fit being the fit with the term on from
+/// the start; of the two fields the one whose signs agree better with one closed surface (the
+/// lower winding ambiguity) gives the outputs, both rounds are
+/// counted, and at the share itself there is no second fit.
 #[test]
 fn a_weak_field_is_fitted_again_with_the_eikonal_term() {
     // a thin shell: after 100 steps about half its points have |grad f| under 1 (none under 0.5)
@@ -297,19 +299,27 @@ fn a_weak_field_is_fitted_again_with_the_eikonal_term() {
     assert!(share > 0.2 && share < 0.8 && !plain.summary.weak_refit, "{share}");
     let at_share = fit(&cloud, &FitConfig { weak_refit_share: Some(share), ..c.clone() }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
     assert_eq!((at_share.normals, at_share.summary.weak_refit, at_share.summary.steps_run), (plain.normals.clone(), false, 100));
-    let fits = Mutex::new(0);
-    let count_fits = |p: &Progress| {
-        if p.stage == Stage::Fitting && p.step == 0 {
-            *fits.lock().unwrap() += 1;
-        }
-    };
-    let refit = fit(&cloud, &FitConfig { weak_refit_share: Some(share / 2.0), ..c.clone() }, &count_fits, &CancelToken::new()).unwrap();
-    let with_term = fit(&cloud, &FitConfig { eikonal_weight: 0.5, eikonal_floor: 1.0, ..c }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
-    assert!(refit.summary.weak_refit && refit.summary.weak_share == share);
-    assert_eq!(refit.normals, with_term.normals, "the second fit is the fit with the term from the start");
-    assert_ne!(refit.normals, plain.normals);
-    assert_eq!((refit.summary.steps_run, refit.summary.rounds.len(), *fits.lock().unwrap()), (200, 2, 2));
-    assert_eq!((refit.summary.config.eikonal_weight, refit.summary.config.eikonal_floor), (0.5, 1.0));
+    // on this machine the second field is kept at weight 0.01 and the first at 0.5 (their
+    // ambiguities differ by 2e-5 and 4e-3); which one is asked of the values themselves
+    for weight in [0.01, 0.5] {
+        let fits = Mutex::new(0);
+        let count_fits = |p: &Progress| {
+            if p.stage == Stage::Fitting && p.step == 0 {
+                *fits.lock().unwrap() += 1;
+            }
+        };
+        let refit = fit(&cloud, &FitConfig { weak_refit_share: Some(share / 2.0), weak_refit_weight: weight, ..c.clone() }, &count_fits, &CancelToken::new()).unwrap();
+        let with_term = fit(&cloud, &FitConfig { eikonal_weight: weight, eikonal_floor: 1.0, ..c.clone() }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+        assert!(refit.summary.weak_refit && refit.summary.weak_share == share);
+        assert_ne!(with_term.normals, plain.normals);
+        let kept = with_term.summary.winding_ambiguity.unwrap() < plain.summary.winding_ambiguity.unwrap();
+        assert_eq!(refit.summary.weak_refit_kept, kept, "weight {weight}");
+        let (normals, eikonal_weight) = if kept { (&with_term.normals, weight) } else { (&plain.normals, 0.0) };
+        assert_eq!(&refit.normals, normals, "weight {weight}: the field with the lower ambiguity gives the outputs");
+        assert_eq!((refit.summary.steps_run, refit.summary.rounds.len(), *fits.lock().unwrap()), (200, 2, 2));
+        assert_eq!(refit.summary.config.eikonal_weight, eikonal_weight);
+        assert_eq!(refit.summary.winding_ambiguity, if kept { with_term.summary.winding_ambiguity } else { plain.summary.winding_ambiguity });
+    }
 }
 
 #[test]

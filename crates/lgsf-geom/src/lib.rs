@@ -1,6 +1,6 @@
 //! Geometry for lgsf: bounding-box normalization, the kd-tree over point clouds, query-point
 //! sampling for fitting, the noise estimate that picks a fitting profile, local plane fits and adaptive-scale jets,
-//! visibility votes on normal signs, zero-level-set
+//! visibility votes on normal signs, winding numbers of an oriented cloud, zero-level-set
 //! extraction (sparse marching tetrahedra), mesh topology and point-to-mesh distances, and the
 //! evaluation metrics (normal angle RMSE/PGP, Chamfer, point-to-mesh, F-score). It knows
 //! nothing about the network: a field is any callback that fills values for a batch of points.
@@ -21,6 +21,7 @@ pub mod normalize;
 pub mod outliers;
 pub mod sampling;
 pub mod visibility;
+pub mod winding;
 
 pub use jet_fit::{adaptive_jets, facing_nearest, LocalJet};
 pub use knn::PointIndex;
@@ -35,3 +36,4 @@ pub use normalize::{bounding_box, Normalization};
 pub use outliers::{find_outliers, OutlierRule};
 pub use sampling::{build_query_set, QuerySampling, QuerySet};
 pub use visibility::{sphere_directions, splat_parity_votes, splat_visibility_votes, visibility_votes, SplatParams, VisibilityParams, VisibilityVotes};
+pub use winding::{point_areas, winding_ambiguity, winding_numbers, WindingParams};

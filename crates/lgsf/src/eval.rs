@@ -91,6 +91,10 @@ struct ShapeResult {
     weak_share: Option<f64>,
     /// Whether the cloud was fitted a second time because of it.
     weak_refit: Option<bool>,
+    /// Whether the second field was kept.
+    weak_refit_kept: Option<bool>,
+    /// How far the oriented cloud's winding number falls from inside or outside.
+    winding_ambiguity: Option<f64>,
     chamfer_l1: Option<f64>,
     normal_consistency: Option<f64>,
     f_score: Option<f64>,
@@ -187,6 +191,8 @@ fn evaluate_normals(args: &EvalArgs, config: &FitConfig, init: Option<&StoredFie
         mean_confidence: Some(out.summary.mean_confidence),
         weak_share: Some(out.summary.weak_share),
         weak_refit: Some(out.summary.weak_refit),
+        weak_refit_kept: Some(out.summary.weak_refit_kept),
+        winding_ambiguity: out.summary.winding_ambiguity,
         ..ShapeResult::default()
     };
     if let (Some(mesh_dir), Some(mesh)) = (&args.meshes, &out.mesh) {
