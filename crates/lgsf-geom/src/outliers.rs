@@ -102,7 +102,7 @@ fn off_plane(p: [f32; 3], hood: &[[f64; 3]]) -> Option<(f64, f64)> {
 }
 
 /// The median (the upper one for an even count) of non-empty `values`, which it reorders.
-fn median(values: &mut [f32]) -> f32 {
+pub(crate) fn median(values: &mut [f32]) -> f32 {
     let mid = values.len() / 2;
     *values.select_nth_unstable_by(mid, f32::total_cmp).1
 }

@@ -3,6 +3,7 @@
 //! and WNNC orient by).
 
 use crate::knn::PointIndex;
+use crate::outliers::median;
 use rand::seq::index::sample;
 use rand::Rng;
 use rayon::prelude::*;
@@ -71,9 +72,7 @@ pub fn winding_ambiguity(points: &[[f32; 3]], normals: &[[f32; 3]], params: &Win
         (points.to_vec(), normals.to_vec())
     };
     let index = PointIndex::new(&points);
-    let mut nearest = index.kth_neighbor_distances(&points, 1);
-    nearest.sort_by(f32::total_cmp);
-    let clearance = params.clearance * nearest[nearest.len() / 2];
+    let clearance = params.clearance * median(&mut index.kth_neighbor_distances(&points, 1));
     let areas = point_areas(&points, &index, params.area_neighbours);
     let (lo, hi) = points.iter().fold(([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]), |(lo, hi), p| ([0, 1, 2].map(|c| lo[c].min(p[c])), [0, 1, 2].map(|c| hi[c].max(p[c]))));
     let pad = 0.05 * (0..3).map(|c| hi[c] - lo[c]).fold(0.0f32, f32::max);
