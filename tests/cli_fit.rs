@@ -171,12 +171,22 @@ fn eval_reports_rmse_per_variant() {
     }
     std::fs::write(data.join("list/all.txt"), "ball\nball_noise_white_1.00e-01\n").unwrap();
     let report = dir.path().join("report");
+    let kept = dir.path().join("kept");
     let status = lgsf()
         .args(["eval", "--data", data.to_str().unwrap(), "--list", data.join("list/all.txt").to_str().unwrap()])
         .args(["-o", report.to_str().unwrap(), "--preset", "tiny", "--max-iter", "120", "--threads", "2"])
+        .args(["--keep-outputs", kept.to_str().unwrap()])
         .status()
         .unwrap();
     assert!(status.success());
+    // each cloud's own outputs, as `lgsf fit` writes them
+    for name in ["ball", "ball_noise_white_1.00e-01"] {
+        let normals = lgsf_io::read_point_cloud(&kept.join(name).join("normals.ply")).unwrap();
+        assert_eq!(normals.normals.unwrap().len(), n, "{name}");
+        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(kept.join(name).join("summary.json")).unwrap()).unwrap();
+        assert!(summary["steps_run"].as_u64().unwrap() > 0, "{name}");
+        assert!(lgsf_fit::read_field(&kept.join(name).join("field.safetensors")).is_ok(), "{name}");
+    }
     let json: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(report.join("report.json")).unwrap()).unwrap();
     for variant in ["none", "high"] {
         let rmse = json["per_variant"][variant]["rmse_oriented"].as_f64().unwrap();

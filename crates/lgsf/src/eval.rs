@@ -8,6 +8,7 @@
 //!
 //! Each finished shape is appended to `results.jsonl` at once, so a long run can be stopped
 //! and resumed with `--resume`; the markdown and JSON reports are rebuilt from that file.
+//! `--keep-outputs DIR` keeps each cloud's `lgsf fit` outputs as well.
 
 use crate::config_flags::ConfigFlags;
 use anyhow::Context as _;
@@ -58,6 +59,10 @@ pub struct EvalArgs {
     /// instead of the configuration's `init`.
     #[arg(long, value_name = "FILE")]
     init_from: Option<PathBuf>,
+    /// Also write each cloud's fit outputs (`normals.ply`, `field.safetensors`,
+    /// `summary.json`, as `lgsf fit` writes them) into DIR/NAME, for study after the run.
+    #[arg(long, value_name = "DIR")]
+    keep_outputs: Option<PathBuf>,
     #[command(flatten)]
     config: ConfigFlags,
 }
@@ -166,6 +171,10 @@ fn evaluate_normals(args: &EvalArgs, config: &FitConfig, init: Option<&StoredFie
     let start = Instant::now();
     let out = fit_from(&cloud, config, init, &|_: &Progress| {}, &CancelToken::new()).with_context(|| format!("fitting {name}"))?;
     let seconds = start.elapsed().as_secs_f64();
+    if let Some(dir) = &args.keep_outputs {
+        let dir = dir.join(name);
+        lgsf_fit::write_artifacts(&cloud, &out, name, &dir).with_context(|| format!("writing {}", dir.display()))?;
+    }
     // A zero ground-truth normal marks a point without ground truth (an outlier added to
     // the benchmark): it is fitted with the rest but not scored.
     let scored: Vec<usize> = (0..gt.len()).filter(|&i| gt[i] != [0.0; 3]).collect();
