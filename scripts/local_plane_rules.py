@@ -31,6 +31,14 @@ TYPES = {"float": "<f4", "float32": "<f4", "double": "<f8", "float64": "<f8", "u
 
 def read_binary_ply(path):
     """Points and normals of a binary little-endian PLY with x y z nx ny nz vertex properties."""
+    data = read_ply_vertices(path)
+    points = np.stack([data[c] for c in "xyz"], 1).astype(np.float64)
+    normals = np.stack([data["n" + c] for c in "xyz"], 1).astype(np.float64)
+    return points, normals
+
+
+def read_ply_vertices(path):
+    """The vertex properties of a binary little-endian PLY, as a numpy structured array."""
     with open(path, "rb") as f:
         header = []
         while not header or header[-1] != "end_header":
@@ -45,10 +53,7 @@ def read_binary_ply(path):
                 count = int(words[2]) if in_vertex else count
             elif words[:1] == ["property"] and in_vertex:
                 props.append((words[2], TYPES[words[1]]))
-        data = np.frombuffer(f.read(np.dtype(props).itemsize * count), dtype=np.dtype(props))
-    points = np.stack([data[c] for c in "xyz"], 1).astype(np.float64)
-    normals = np.stack([data["n" + c] for c in "xyz"], 1).astype(np.float64)
-    return points, normals
+        return np.frombuffer(f.read(np.dtype(props).itemsize * count), dtype=np.dtype(props))
 
 
 def rmse(normals, truth):
