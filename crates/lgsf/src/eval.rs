@@ -59,8 +59,9 @@ pub struct EvalArgs {
     /// instead of the configuration's `init`.
     #[arg(long, value_name = "FILE")]
     init_from: Option<PathBuf>,
-    /// Also write each cloud's fit outputs (`normals.ply`, `field.safetensors`,
-    /// `summary.json`, as `lgsf fit` writes them) into DIR/NAME, for study after the run.
+    /// Also write each normals cloud's fit outputs (`normals.ply`, `field.safetensors`,
+    /// `summary.json`, as `lgsf fit` writes them) into DIR/NAME, for study after the run
+    /// (the denoising set's fits are scored only).
     #[arg(long, value_name = "DIR")]
     keep_outputs: Option<PathBuf>,
     #[command(flatten)]
