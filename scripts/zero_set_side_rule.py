@@ -1,0 +1,139 @@
+#!/usr/bin/env python3
+"""Prototype for issue 12: orient each point away from its field's zero set (merged thin walls).
+
+    pip install numpy scipy
+    python3 scripts/zero_set_side_rule.py [--tau 0.05,0.1,0.15] [--min 0,2,4,6] CLOUD:OUT [...]
+
+CLOUD is a PCPNet-layout cloud without its extension (CLOUD.xyz, CLOUD.normals, the ground
+truth); OUT holds the `normals.ply` and `field.safetensors` that `lgsf fit` (or `lgsf eval
+--keep-outputs`) wrote for it. The field is evaluated here in numpy, independently of the
+Rust network (ReLU layers, the skip layer's input `[a, x] / sqrt 2`, the stored
+normalization), its gradient by central differences.
+
+Where a field merged a thin wall's two sides into one zero sheet, the two sides lie on either
+side of it, and each side's outward normal points away from it: `sign(f(p)) grad f(p)`,
+whatever the field's own sign convention (the rule's global sign is taken from the output's).
+The rule proposes that normal wherever it disagrees with the output and `|f|` is at least
+`tau` spacings (the median distance to the 6th neighbour); with `--min M > 0` only where at
+least M of the 16 nearest points lie across the zero sheet (the other sign of f, at least
+`tau` from it, behind the point along its gradient, facing within about 37 degrees of it):
+the wall's other side. For each `tau` and M it prints how many points would turn, the share of
+those that the truth says are right, and the share inward (every point, the whole-shape flip
+rule) before and after.
+
+BENCHMARKS.md, "Away from the zero set on clean and low-noise walls", has the figures; the rule
+was not built.
+"""
+import argparse
+import json
+import os
+import struct
+import sys
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from local_plane_rules import read_ply_vertices  # noqa: E402
+
+NEIGHBOURS = 16
+
+
+class StoredField:
+    """An `lgsf` field.safetensors: f and its gradient at world points (normalized units)."""
+
+    def __init__(self, path):
+        raw = open(path, "rb").read()
+        size = struct.unpack("<Q", raw[:8])[0]
+        header = json.loads(raw[8:8 + size])
+        meta = header.pop("__metadata__")
+        data = raw[8 + size:]
+        self.tensors = {}
+        for name, entry in header.items():
+            start, end = entry["data_offsets"]
+            self.tensors[name] = np.frombuffer(data[start:end], dtype="<f4").reshape(entry["shape"]).astype(np.float64)
+        self.hidden = int(meta["hidden_layers"])
+        self.skip = int(meta["skip_layer"])
+        frame = json.loads(meta["normalization"])
+        self.center = np.array(frame["center"])
+        self.scale = float(frame["scale"])
+
+    def _forward(self, x):
+        a = x
+        for layer in range(self.hidden):
+            if layer > 0 and layer == self.skip:
+                a = np.concatenate([a, x], 1) / np.sqrt(2.0)
+            a = np.maximum(a @ self.tensors[f"layer{layer}.weight"].T + self.tensors[f"layer{layer}.bias"], 0.0)
+        out = a @ self.tensors[f"layer{self.hidden}.weight"].T + self.tensors[f"layer{self.hidden}.bias"]
+        return out[:, 0]
+
+    def value(self, points):
+        return self._forward((points - self.center) / self.scale)
+
+    def gradient(self, points, step=1e-4):
+        x = (points - self.center) / self.scale
+        grad = np.zeros_like(x)
+        for axis in range(3):
+            delta = np.zeros(3)
+            delta[axis] = step
+            grad[:, axis] = (self._forward(x + delta) - self._forward(x - delta)) / (2 * step)
+        return grad
+
+
+def measure(cloud, out, taus, mins):
+    p = np.loadtxt(cloud + ".xyz")
+    gt = np.loadtxt(cloud + ".normals")
+    gt /= np.linalg.norm(gt, axis=1, keepdims=True)
+    v = read_ply_vertices(os.path.join(out, "normals.ply"))
+    n = np.stack([v["nx"], v["ny"], v["nz"]], 1).astype(np.float64)
+    if np.mean(np.sum(n * gt, 1)) < 0:
+        n = -n
+    field = StoredField(os.path.join(out, "field.safetensors"))
+    tree = cKDTree(p)
+    spacing = np.median(tree.query(p, 7)[0][:, 6])
+    f = field.value(p) * field.scale / spacing
+    g = field.gradient(p)
+    g /= np.linalg.norm(g, axis=1, keepdims=True)
+    rule = np.sign(f)[:, None] * g
+    if np.mean(np.sum(rule * n, 1)) < 0:
+        rule = -rule
+    inward = np.sum(n * gt, 1) < 0
+    rule_right = np.sum(rule * gt, 1) > 0
+    disagree = np.sum(rule * n, 1) < 0
+    nb = tree.query(p, NEIGHBOURS + 1)[1][:, 1:]
+    rel = (p[nb] - p[:, None, :]) / spacing
+    along = np.einsum("ikj,ij->ik", rel, g)
+    lateral = np.linalg.norm(rel - along[..., None] * g[:, None, :], axis=2)
+    facing = np.einsum("ikj,ij->ik", g[nb], g) > 0.8
+    rows = []
+    for tau in taus:
+        across = (np.sign(f[nb]) != np.sign(f)[:, None]) & (np.abs(f[nb]) >= tau) \
+            & (np.sign(along) == -np.sign(f)[:, None]) & (lateral < 1.5 * np.abs(along) + 1.0) & facing
+        count = across.sum(1)
+        for least in mins:
+            turn = disagree & (np.abs(f) >= tau) & (count >= least)
+            after = np.where(turn, ~rule_right, inward)
+            right = np.mean(rule_right[turn]) if turn.any() else float("nan")
+            rows.append((tau, least, int(turn.sum()), right, inward.mean(), after.mean()))
+    return rows
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("pairs", nargs="+", help="CLOUD:OUT")
+    ap.add_argument("--tau", default="0.05,0.1,0.15", help="least |f| in spacings, comma-separated")
+    ap.add_argument("--min", default="0,2,4,6", help="least points across the zero sheet, comma-separated")
+    args = ap.parse_args()
+    taus = [float(t) for t in args.tau.split(",")]
+    mins = [int(m) for m in args.min.split(",")]
+    print("| cloud | field | tau | min | turned | of them right | inward before | inward after |")
+    print("|---|---|---|---|---|---|---|---|")
+    for pair in args.pairs:
+        cloud, out = pair.split(":")
+        for tau, least, turned, right, before, after in measure(cloud, out, taus, mins):
+            print(f"| {os.path.basename(cloud)} | {os.path.basename(out.rstrip('/'))} | {tau} | {least} | {turned} | "
+                  f"{right * 100:.0f}% | {before * 100:.2f}% | {after * 100:.2f}% |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
