@@ -3,6 +3,7 @@
 
     pip install numpy scipy
     python3 scripts/zero_set_side_rule.py [--tau 0.05,0.1,0.15] [--min 0,2,4,6] CLOUD:OUT [...]
+    python3 scripts/zero_set_side_rule.py --region-share 0.3,0.5,0.7 --region-max 0.01,0.03 ...
 
 CLOUD is a PCPNet-layout cloud without its extension (CLOUD.xyz, CLOUD.normals, the ground
 truth); OUT holds the `normals.ply` and `field.safetensors` that `lgsf fit` (or `lgsf eval
@@ -21,6 +22,11 @@ the wall's other side. For each `tau` and M it prints how many points would turn
 those that the truth says are right, and the share inward (every point, the whole-shape flip
 rule) before and after.
 
+With `--region-share S` the points the rule would turn (at `tau`) are joined into connected
+regions along 10-nearest-neighbour edges, and a region of at least 5 points and at most
+`--region-max` of the cloud is turned whole where at least a share S of its points have M
+points across the sheet (M from `--min`, at least 1).
+
 BENCHMARKS.md, "Away from the zero set on clean and low-noise walls", has the figures; the rule
 was not built.
 """
@@ -31,12 +37,16 @@ import struct
 import sys
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from local_plane_rules import read_ply_vertices  # noqa: E402
 
 NEIGHBOURS = 16
+REGION_EDGES = 10
+REGION_MIN_POINTS = 5
 
 
 class StoredField:
@@ -80,7 +90,25 @@ class StoredField:
         return grad
 
 
-def measure(cloud, out, taus, mins):
+def region_turns(candidates, confirmed, nb, share, largest):
+    """The candidates in connected regions (REGION_EDGES nearest) of REGION_MIN_POINTS to
+    `largest` points in which at least `share` of the points are confirmed."""
+    count = len(candidates)
+    i = np.repeat(np.arange(count), REGION_EDGES)
+    j = nb[:, :REGION_EDGES].ravel()
+    both = candidates[i] & candidates[j]
+    graph = coo_matrix((np.ones(both.sum()), (i[both], j[both])), shape=(count, count))
+    regions, label = connected_components(graph, directed=False)
+    label = label[candidates]
+    size = np.bincount(label, minlength=regions)
+    backed = np.bincount(label, weights=confirmed[candidates], minlength=regions)
+    taken = (size >= REGION_MIN_POINTS) & (size <= largest) & (backed >= share * np.maximum(size, 1))
+    turn = np.zeros(count, bool)
+    turn[candidates] = taken[label]
+    return turn
+
+
+def measure(cloud, out, taus, mins, shares, largest_shares):
     p = np.loadtxt(cloud + ".xyz")
     gt = np.loadtxt(cloud + ".normals")
     gt /= np.linalg.norm(gt, axis=1, keepdims=True)
@@ -110,11 +138,18 @@ def measure(cloud, out, taus, mins):
         across = (np.sign(f[nb]) != np.sign(f)[:, None]) & (np.abs(f[nb]) >= tau) \
             & (np.sign(along) == -np.sign(f)[:, None]) & (lateral < 1.5 * np.abs(along) + 1.0) & facing
         count = across.sum(1)
+        candidates = disagree & (np.abs(f) >= tau)
         for least in mins:
-            turn = disagree & (np.abs(f) >= tau) & (count >= least)
-            after = np.where(turn, ~rule_right, inward)
-            right = np.mean(rule_right[turn]) if turn.any() else float("nan")
-            rows.append((tau, least, int(turn.sum()), right, inward.mean(), after.mean()))
+            if shares:
+                turns = [(f"{least}, region {share} of at most {largest}",
+                          region_turns(candidates, count >= max(least, 1), nb, share, largest * len(p)))
+                         for share in shares for largest in largest_shares]
+            else:
+                turns = [(str(least), candidates & (count >= least))]
+            for label, turn in turns:
+                after = np.where(turn, ~rule_right, inward)
+                right = np.mean(rule_right[turn]) if turn.any() else float("nan")
+                rows.append((tau, label, int(turn.sum()), right, inward.mean(), after.mean()))
     return rows
 
 
@@ -123,14 +158,18 @@ def main():
     ap.add_argument("pairs", nargs="+", help="CLOUD:OUT")
     ap.add_argument("--tau", default="0.05,0.1,0.15", help="least |f| in spacings, comma-separated")
     ap.add_argument("--min", default="0,2,4,6", help="least points across the zero sheet, comma-separated")
+    ap.add_argument("--region-share", default="", help="decide per connected region: least shares confirmed, comma-separated")
+    ap.add_argument("--region-max", default="0.01", help="with --region-share: largest regions, as shares of the cloud")
     args = ap.parse_args()
     taus = [float(t) for t in args.tau.split(",")]
     mins = [int(m) for m in args.min.split(",")]
+    shares = [float(v) for v in args.region_share.split(",") if v]
+    largest_shares = [float(v) for v in args.region_max.split(",")]
     print("| cloud | field | tau | min | turned | of them right | inward before | inward after |")
     print("|---|---|---|---|---|---|---|---|")
     for pair in args.pairs:
         cloud, out = pair.split(":")
-        for tau, least, turned, right, before, after in measure(cloud, out, taus, mins):
+        for tau, least, turned, right, before, after in measure(cloud, out, taus, mins, shares, largest_shares):
             print(f"| {os.path.basename(cloud)} | {os.path.basename(out.rstrip('/'))} | {tau} | {least} | {turned} | "
                   f"{right * 100:.0f}% | {before * 100:.2f}% | {after * 100:.2f}% |", flush=True)
 
