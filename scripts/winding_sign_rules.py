@@ -47,8 +47,9 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from local_plane_rules import read_ply_vertices  # noqa: E402
 
 
-class Cloud:
-    """A cloud with its truth, its fitted normals, point areas and winding-number probes."""
+class FittedCloud:
+    """A cloud with its truth, its fitted normals and confidences, and its 10 nearest
+    neighbours (`idx`, the point itself first; `dist`, their distances)."""
 
     def __init__(self, cloud, out):
         self.p = np.loadtxt(cloud + ".xyz")
@@ -58,24 +59,8 @@ class Cloud:
         self.n = np.stack([v["nx"], v["ny"], v["nz"]], 1).astype(np.float64)
         self.conf = v["confidence"].astype(np.float64)
         self.tree = cKDTree(self.p)
-        dist, self.idx = self.tree.query(self.p, 11)
-        self.sp = np.median(dist[:, 1])
-        self.area = np.pi * dist[:, 10] ** 2 / 10
-        rng = np.random.default_rng(0)
-        lo, hi = self.p.min(0), self.p.max(0)
-        pad = 0.05 * (hi - lo)
-        cand = rng.uniform(lo - pad, hi + pad, (20000, 3))
-        clear, _ = self.tree.query(cand)
-        self.probes = cand[clear > 3 * self.sp][:2000]
-
-    def winding(self, ids, normals):
-        """The winding number of points `ids` (with `normals`) at every probe."""
-        out = np.zeros(len(self.probes))
-        for s in range(0, len(self.probes), 200):
-            d = self.p[ids][None] - self.probes[s:s + 200, None]
-            r = np.linalg.norm(d, axis=2)
-            out[s:s + 200] = (self.area[ids][None] * (d * normals[None]).sum(2) / (4 * np.pi * r ** 3)).sum(1)
-        return out
+        self.dist, self.idx = self.tree.query(self.p, 11)
+        self.sp = np.median(self.dist[:, 1])
 
     def score(self, normals):
         """Oriented RMSE (degrees) and percent inward after the whole-shape flip rule."""
@@ -99,6 +84,29 @@ class Cloud:
         rows, cols = np.concatenate(rows), np.concatenate(cols)
         graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(len(ids), len(ids)))
         return connected_components(graph, directed=False)[1]
+
+
+class Cloud(FittedCloud):
+    """A fitted cloud with point areas and winding-number probes."""
+
+    def __init__(self, cloud, out):
+        super().__init__(cloud, out)
+        self.area = np.pi * self.dist[:, 10] ** 2 / 10
+        rng = np.random.default_rng(0)
+        lo, hi = self.p.min(0), self.p.max(0)
+        pad = 0.05 * (hi - lo)
+        cand = rng.uniform(lo - pad, hi + pad, (20000, 3))
+        clear, _ = self.tree.query(cand)
+        self.probes = cand[clear > 3 * self.sp][:2000]
+
+    def winding(self, ids, normals):
+        """The winding number of points `ids` (with `normals`) at every probe."""
+        out = np.zeros(len(self.probes))
+        for s in range(0, len(self.probes), 200):
+            d = self.p[ids][None] - self.probes[s:s + 200, None]
+            r = np.linalg.norm(d, axis=2)
+            out[s:s + 200] = (self.area[ids][None] * (d * normals[None]).sum(2) / (4 * np.pi * r ** 3)).sum(1)
+        return out
 
 
 def ambiguity(w):

@@ -37,15 +37,11 @@ import struct
 import sys
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from local_plane_rules import read_ply_vertices  # noqa: E402
+from winding_sign_rules import FittedCloud  # noqa: E402
 
 NEIGHBOURS = 16
-REGION_EDGES = 10
 REGION_MIN_POINTS = 5
 
 
@@ -90,35 +86,28 @@ class StoredField:
         return grad
 
 
-def region_turns(candidates, confirmed, nb, share, largest):
-    """The candidates in connected regions (REGION_EDGES nearest) of REGION_MIN_POINTS to
-    `largest` points in which at least `share` of the points are confirmed."""
-    count = len(candidates)
-    i = np.repeat(np.arange(count), REGION_EDGES)
-    j = nb[:, :REGION_EDGES].ravel()
-    both = candidates[i] & candidates[j]
-    graph = coo_matrix((np.ones(both.sum()), (i[both], j[both])), shape=(count, count))
-    regions, label = connected_components(graph, directed=False)
-    label = label[candidates]
-    size = np.bincount(label, minlength=regions)
-    backed = np.bincount(label, weights=confirmed[candidates], minlength=regions)
-    taken = (size >= REGION_MIN_POINTS) & (size <= largest) & (backed >= share * np.maximum(size, 1))
-    turn = np.zeros(count, bool)
-    turn[candidates] = taken[label]
+def region_turns(c, candidates, confirmed, share, largest):
+    """The candidates in connected regions (`c.components`) of REGION_MIN_POINTS to `largest`
+    points in which at least `share` of the points are confirmed."""
+    turn = np.zeros(len(candidates), bool)
+    ids = np.flatnonzero(candidates)
+    if ids.size == 0:
+        return turn
+    label = c.components(ids)
+    size = np.bincount(label)
+    backed = np.bincount(label, weights=confirmed[ids])
+    taken = (size >= REGION_MIN_POINTS) & (size <= largest) & (backed >= share * size)
+    turn[ids] = taken[label]
     return turn
 
 
 def measure(cloud, out, taus, mins, shares, largest_shares):
-    p = np.loadtxt(cloud + ".xyz")
-    gt = np.loadtxt(cloud + ".normals")
-    gt /= np.linalg.norm(gt, axis=1, keepdims=True)
-    v = read_ply_vertices(os.path.join(out, "normals.ply"))
-    n = np.stack([v["nx"], v["ny"], v["nz"]], 1).astype(np.float64)
+    c = FittedCloud(cloud, out)
+    p, gt, n = c.p, c.gt, c.n
     if np.mean(np.sum(n * gt, 1)) < 0:
         n = -n
     field = StoredField(os.path.join(out, "field.safetensors"))
-    tree = cKDTree(p)
-    spacing = np.median(tree.query(p, 7)[0][:, 6])
+    spacing = np.median(c.dist[:, 6])
     f = field.value(p) * field.scale / spacing
     g = field.gradient(p)
     g /= np.linalg.norm(g, axis=1, keepdims=True)
@@ -128,7 +117,7 @@ def measure(cloud, out, taus, mins, shares, largest_shares):
     inward = np.sum(n * gt, 1) < 0
     rule_right = np.sum(rule * gt, 1) > 0
     disagree = np.sum(rule * n, 1) < 0
-    nb = tree.query(p, NEIGHBOURS + 1)[1][:, 1:]
+    nb = c.tree.query(p, NEIGHBOURS + 1)[1][:, 1:]
     rel = (p[nb] - p[:, None, :]) / spacing
     along = np.einsum("ikj,ij->ik", rel, g)
     lateral = np.linalg.norm(rel - along[..., None] * g[:, None, :], axis=2)
@@ -142,7 +131,7 @@ def measure(cloud, out, taus, mins, shares, largest_shares):
         for least in mins:
             if shares:
                 turns = [(f"{least}, region {share} of at most {largest}",
-                          region_turns(candidates, count >= max(least, 1), nb, share, largest * len(p)))
+                          region_turns(c, candidates, count >= max(least, 1), share, largest * len(p)))
                          for share in shares for largest in largest_shares]
             else:
                 turns = [(str(least), candidates & (count >= least))]
