@@ -256,8 +256,9 @@ paths:
         front of them, seen from many directions, said they faced the wrong way),
         lone_point_turns (normals turned because nearly all of their nearest
         points, trusted by the views, faced the other way), weak_field_turns (normals
-        turned last where the field's gradient is weak, to the sign of their layer grown
-        out from where it is strong), weak_share (the share of points where the first
+        turned where the field's gradient is weak, to the sign of their layer grown
+        out from where it is strong), zero_set_side_turns (normals turned last to face away
+        from the zero set where the field merged a wall's two sides into one sheet), weak_share (the share of points where the first
         field's |grad f| is under weak_refit_floor), weak_refit (whether that share called
         for a second fit with the eikonal term), weak_refit_kept (whether that second field,
         its signs agreeing better with one closed surface, gave the outputs),

@@ -4,6 +4,8 @@
     pip install numpy scipy
     python3 scripts/zero_set_side_rule.py [--tau 0.05,0.1,0.15] [--min 0,2,4,6] CLOUD:OUT [...]
     python3 scripts/zero_set_side_rule.py --region-share 0.3,0.5,0.7 --region-max 0.01,0.03 ...
+    python3 scripts/zero_set_side_rule.py --spacing-neighbour 4 --tau 0.05,0.06,0.07 --min 0 \
+        --gap-neighbours 64,128 --gap-share 0.1,0.15,0.2 ...
 
 CLOUD is a PCPNet-layout cloud without its extension (CLOUD.xyz, CLOUD.normals, the ground
 truth); OUT holds the `normals.ply` and `field.safetensors` that `lgsf fit` (or `lgsf eval
@@ -15,7 +17,8 @@ Where a field merged a thin wall's two sides into one zero sheet, the two sides 
 side of it, and each side's outward normal points away from it: `sign(f(p)) grad f(p)`,
 whatever the field's own sign convention (the rule's global sign is taken from the output's).
 The rule proposes that normal wherever it disagrees with the output and `|f|` is at least
-`tau` spacings (the median distance to the 6th neighbour); with `--min M > 0` only where at
+`tau` spacings (the median distance to the `--spacing-neighbour`-th neighbour, 6 unless
+given; `lgsf` takes the 4th); with `--min M > 0` only where at
 least M of the 16 nearest points lie across the zero sheet (the other sign of f, at least
 `tau` from it, behind the point along its gradient, facing within about 37 degrees of it):
 the wall's other side. For each `tau` and M it prints how many points would turn, the share of
@@ -27,8 +30,15 @@ regions along 10-nearest-neighbour edges, and a region of at least 5 points and 
 `--region-max` of the cloud is turned whole where at least a share S of its points have M
 points across the sheet (M from `--min`, at least 1).
 
-BENCHMARKS.md, "Away from the zero set on clean and low-noise walls", has the figures; the rule
-was not built.
+With `--gap-share Q` (and `--gap-neighbours K`, 128 unless given) a point is turned only
+where at most a share Q of its K nearest lie on the zero set (`|f|` under `tau` spacings) and
+between a fifth and four fifths on its positive side: the gap about a merged wall's sheet, which
+a single surface's points, on it or about it under noise, fill. This is the rule `lgsf` runs
+(`--orient-zero-set-sides`) at `--spacing-neighbour 4 --tau 0.06 --min 0 --gap-neighbours 128
+--gap-share 0.1`.
+
+BENCHMARKS.md, "Away from the zero set on clean and low-noise walls" and "The gap about the
+zero set", has the figures.
 """
 import argparse
 import json
@@ -101,13 +111,22 @@ def region_turns(c, candidates, confirmed, share, largest):
     return turn
 
 
-def measure(cloud, out, taus, mins, shares, largest_shares):
+def gap_turns(c, f, candidates, tau, neighbours, share):
+    """The candidates where at most `share` of their `neighbours` nearest lie within `tau` of the
+    zero set and between a fifth and four fifths on its positive side."""
+    nb = c.tree.query(c.p, neighbours + 1)[1][:, 1:]
+    on = np.mean(np.abs(f[nb]) < tau, 1)
+    positive = np.mean(f[nb] > 0, 1)
+    return candidates & (on <= share) & (positive > 0.2) & (positive < 0.8)
+
+
+def measure(cloud, out, taus, mins, shares, largest_shares, spacing_neighbour=6, gaps=()):
     c = FittedCloud(cloud, out)
     p, gt, n = c.p, c.gt, c.n
     if np.mean(np.sum(n * gt, 1)) < 0:
         n = -n
     field = StoredField(os.path.join(out, "field.safetensors"))
-    spacing = np.median(c.dist[:, 6])
+    spacing = np.median(c.dist[:, spacing_neighbour])
     f = field.value(p) * field.scale / spacing
     g = field.gradient(p)
     g /= np.linalg.norm(g, axis=1, keepdims=True)
@@ -129,7 +148,10 @@ def measure(cloud, out, taus, mins, shares, largest_shares):
         count = across.sum(1)
         candidates = disagree & (np.abs(f) >= tau)
         for least in mins:
-            if shares:
+            if gaps:
+                turns = [(f"{least}, gap {share} of {k}", gap_turns(c, f, candidates & (count >= least), tau, k, share))
+                         for k, share in gaps]
+            elif shares:
                 turns = [(f"{least}, region {share} of at most {largest}",
                           region_turns(c, candidates, count >= max(least, 1), share, largest * len(p)))
                          for share in shares for largest in largest_shares]
@@ -149,16 +171,22 @@ def main():
     ap.add_argument("--min", default="0,2,4,6", help="least points across the zero sheet, comma-separated")
     ap.add_argument("--region-share", default="", help="decide per connected region: least shares confirmed, comma-separated")
     ap.add_argument("--region-max", default="0.01", help="with --region-share: largest regions, as shares of the cloud")
+    ap.add_argument("--spacing-neighbour", type=int, default=6, help="the neighbour whose median distance is the spacing")
+    ap.add_argument("--gap-share", default="", help="most shares of the nearest points on the zero set, comma-separated")
+    ap.add_argument("--gap-neighbours", default="128", help="with --gap-share: nearest points looked at, comma-separated")
     args = ap.parse_args()
+    if args.spacing_neighbour >= 11:
+        ap.error("--spacing-neighbour must be under 11 (the neighbours FittedCloud keeps)")
     taus = [float(t) for t in args.tau.split(",")]
     mins = [int(m) for m in args.min.split(",")]
     shares = [float(v) for v in args.region_share.split(",") if v]
     largest_shares = [float(v) for v in args.region_max.split(",")]
+    gaps = [(int(k), float(q)) for k in args.gap_neighbours.split(",") for q in args.gap_share.split(",") if q]
     print("| cloud | field | tau | min | turned | of them right | inward before | inward after |")
     print("|---|---|---|---|---|---|---|---|")
     for pair in args.pairs:
         cloud, out = pair.split(":")
-        for tau, least, turned, right, before, after in measure(cloud, out, taus, mins, shares, largest_shares):
+        for tau, least, turned, right, before, after in measure(cloud, out, taus, mins, shares, largest_shares, args.spacing_neighbour, gaps):
             print(f"| {os.path.basename(cloud)} | {os.path.basename(out.rstrip('/'))} | {tau} | {least} | {turned} | "
                   f"{right * 100:.0f}% | {before * 100:.2f}% | {after * 100:.2f}% |", flush=True)
 

@@ -11,7 +11,7 @@ const MAX_DENOISE_ROUNDS: usize = 10;
 const MAX_TIME_BUDGET_S: f64 = 30.0 * 86_400.0;
 
 /// The fields the noisy profile replaces, with their `noisy_*` counterparts.
-const NOISY_COUNTERPARTS: [(&str, &str); 17] = [
+const NOISY_COUNTERPARTS: [(&str, &str); 18] = [
     ("max_iter", "noisy_max_iter"),
     ("knn_k", "noisy_knn_k"),
     ("kappa", "noisy_kappa"),
@@ -25,6 +25,7 @@ const NOISY_COUNTERPARTS: [(&str, &str); 17] = [
     ("orient_by_parity", "noisy_orient_by_parity"),
     ("orient_lone_points", "noisy_orient_lone_points"),
     ("orient_weak_field", "noisy_orient_weak_field"),
+    ("orient_zero_set_sides", "noisy_orient_zero_set_sides"),
     ("local_fit", "noisy_local_fit"),
     ("jet_directions", "noisy_jet_directions"),
     ("eikonal_weight", "noisy_eikonal_weight"),
@@ -275,6 +276,8 @@ pub struct FitConfig {
     pub noisy_orient_by_parity: bool,
     /// `orient_weak_field` for a noisy cloud.
     pub noisy_orient_weak_field: bool,
+    /// `orient_zero_set_sides` for a noisy cloud.
+    pub noisy_orient_zero_set_sides: bool,
     /// Refits on the denoised cloud after the first projection (at most 10).
     pub denoise_rounds: usize,
     /// Flip the normals whose sign the cloud's visibility contradicts: each point is looked
@@ -372,6 +375,13 @@ pub struct FitConfig {
     /// strong and the views back the sign (BENCHMARKS.md, "Signs where the field is weak").
     /// Off for noisy clouds in every preset (`noisy_orient_weak_field`): not measured there.
     pub orient_weak_field: bool,
+    /// Last (when the visibility check flips), turn a normal that faces the field's zero set
+    /// where it runs through a wall whose two sides it merged into one sheet: the point lies
+    /// off the zero set and its nearest points lie off it on both sides, with a gap around it
+    /// that a single surface's points, clean or noisy, fill (BENCHMARKS.md, "Away from the
+    /// zero set on clean and low-noise walls"). Off for noisy clouds in every preset
+    /// (`noisy_orient_zero_set_sides`), whose points lie on both sides of their own surface.
+    pub orient_zero_set_sides: bool,
     /// Where the scanner stood, in the input's coordinates: every normal is turned to face
     /// it (`n . (viewpoint - p) >= 0`) instead of taking the visibility check's sign. For a
     /// single capture, an open surface whose sides the field alone cannot tell.
@@ -492,6 +502,8 @@ impl FitConfig {
             noisy_orient_lone_points: false,
             orient_weak_field: false,
             noisy_orient_weak_field: false,
+            orient_zero_set_sides: false,
+            noisy_orient_zero_set_sides: false,
             viewpoint: None,
             orient_to_sensors: false,
             orientation_views: 64,
@@ -603,6 +615,10 @@ impl FitConfig {
                 // agree better with one closed surface is kept (BENCHMARKS.md, "Which of the
                 // two fields to keep")
                 weak_refit_share: Some(0.1),
+                // last, a clean or low-noise wall the field merged into one sheet has its two
+                // sides face away from it (BENCHMARKS.md, "Away from the zero set on clean and
+                // low-noise walls"); `fast`'s fields lie further from their points
+                orient_zero_set_sides: true,
                 ..small_batch.clone()
             },
             // 1,500 steps for every cloud from the learned initialization; on clean and
@@ -645,7 +661,7 @@ impl FitConfig {
     /// scales the preset's warm-up by the same factor. A field the noisy profile replaces
     /// (`max_iter`, `knn_k`, `kappa`, `theta_deg`, `denoise_rounds`, `orient_by_visibility`,
     /// `orientation_evidence`, `orientation_threshold`, `orient_globally`, `orient_stacked_layers`,
-    /// `orient_by_parity`, `orient_lone_points`, `orient_weak_field`, `local_fit`, `jet_directions`), given without its `noisy_*` counterpart, sets both: an explicit
+    /// `orient_by_parity`, `orient_lone_points`, `orient_weak_field`, `orient_zero_set_sides`, `local_fit`, `jet_directions`), given without its `noisy_*` counterpart, sets both: an explicit
     /// value is meant for every cloud.
     pub fn from_params(params: &serde_json::Value) -> Result<Self, ConfigError> {
         let obj = match params {
@@ -833,6 +849,7 @@ impl FitConfig {
             orient_by_parity: self.noisy_orient_by_parity,
             orient_lone_points: self.noisy_orient_lone_points,
             orient_weak_field: self.noisy_orient_weak_field,
+            orient_zero_set_sides: self.noisy_orient_zero_set_sides,
             jet_directions: self.noisy_jet_directions,
             eikonal_weight: self.noisy_eikonal_weight,
             weak_refit_share: self.noisy_weak_refit_share,
@@ -1131,16 +1148,17 @@ mod tests {
             assert!(c.orient_lone_points && !noisy.orient_lone_points);
             assert!(c.orient_by_parity && !noisy.orient_by_parity, "a noisy cloud's discs do not lie on its surface");
             assert!(c.orient_weak_field && !noisy.orient_weak_field);
+            assert_eq!((c.orient_zero_set_sides, noisy.orient_zero_set_sides), (preset == Preset::Default, false), "`fast`'s fields lie further from their points");
             assert_eq!(c.stacked_layer_field_share, if preset == Preset::Fast { 0.5 } else { 0.3 });
         }
         for share in [-0.1, 1.5, f64::NAN] {
             assert!(FitConfig { stacked_layer_field_share: share, ..FitConfig::default() }.validate().is_err(), "{share}");
         }
-        assert!(!FitConfig::paper().orient_stacked_layers && !FitConfig::paper().orient_lone_points && !FitConfig::paper().orient_by_parity && !FitConfig::paper().orient_weak_field);
-        let on = FitConfig::from_params(&serde_json::json!({"orient_stacked_layers": true, "orient_lone_points": true, "orient_by_parity": true, "orient_weak_field": true})).unwrap();
-        let noisy = on.adapted_to_noise(1.0);
-        assert!(noisy.orient_stacked_layers && noisy.orient_lone_points && noisy.orient_by_parity && noisy.orient_weak_field, "an explicit value reaches noisy clouds");
         let paper = FitConfig::paper();
+        assert!(!paper.orient_stacked_layers && !paper.orient_lone_points && !paper.orient_by_parity && !paper.orient_weak_field && !paper.orient_zero_set_sides);
+        let on = FitConfig::from_params(&serde_json::json!({"orient_stacked_layers": true, "orient_lone_points": true, "orient_by_parity": true, "orient_weak_field": true, "orient_zero_set_sides": true})).unwrap();
+        let noisy = on.adapted_to_noise(1.0);
+        assert!(noisy.orient_stacked_layers && noisy.orient_lone_points && noisy.orient_by_parity && noisy.orient_weak_field && noisy.orient_zero_set_sides, "an explicit value reaches noisy clouds");
         assert!(!paper.local_fit && !paper.adapted_to_noise(1.0).local_fit, "the paper's method is unchanged");
         let c = FitConfig::from_params(&serde_json::json!({"orientation_evidence": "neighbours", "local_fit": true})).unwrap();
         let noisy = c.adapted_to_noise(1.0);

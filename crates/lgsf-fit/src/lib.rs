@@ -131,10 +131,14 @@ pub struct FitSummary {
     /// plane and trusted by the views, faced the other way (`FitConfig::orient_lone_points`);
     /// not in `orientation_flipped`.
     pub lone_point_turns: usize,
-    /// Normals turned last where the field is weak (its gradient far below a signed
+    /// Normals turned then where the field is weak (its gradient far below a signed
     /// distance's) because their layer, grown out from where it is strong, faces the other
     /// way (`FitConfig::orient_weak_field`); not in `orientation_flipped`.
     pub weak_field_turns: usize,
+    /// Normals turned last because they faced the zero set of a field that merged a wall's
+    /// two sides into one sheet (`FitConfig::orient_zero_set_sides`); not in
+    /// `orientation_flipped`.
+    pub zero_set_side_turns: usize,
     /// Share of the points (outliers left out) where the first field's |grad f| is below
     /// `FitConfig::weak_refit_floor`.
     pub weak_share: f64,

@@ -51,10 +51,15 @@
 //! Then a point that stands alone against a neighbourhood facing the other way, in its own
 //! tangent plane and trusted by the views, takes its neighbours' sign ([`lone_sign_turns`]).
 //!
-//! Last, where the field is weak (its gradient far below a signed distance's, as where it
+//! Then, where the field is weak (its gradient far below a signed distance's, as where it
 //! flattened between the close sides of a thin part) its sign says little, and the points
 //! there take the sign of their layer, grown out from where the field is strong
 //! ([`weak_field_turns`]).
+//!
+//! After them, on a clean wall whose two sides the field merged into one sheet, the two sides
+//! lie on either side of its zero set, and each side's outward normal points away from it; a
+//! point that faces it is turned where its neighbours lie off the zero set on both sides with
+//! a gap between, which no single surface's points leave ([`zero_set_side_turns`]).
 
 use lgsf_geom::{splat_parity_votes, splat_visibility_votes, visibility_votes, LocalPlane, PointIndex, SplatParams, VisibilityParams, VisibilityVotes};
 use rayon::prelude::*;
@@ -196,6 +201,22 @@ const WEAK_AGREEMENT: f32 = 0.8;
 /// points: a strong field can be wrong too, and where the views do not back it (a striped
 /// buddha's folds) it would carry its wrong sign into them.
 const WEAK_SOURCE_MIN_CONFIDENCE: f32 = 0.55;
+
+/// Least distance of a point from the field's zero set (`|f|`, a signed distance in the fit's
+/// normalized frame), in point spacings, for the zero-set side rule to turn it, and the distance
+/// under which a neighbour counts as lying on the zero set.
+const ZERO_SIDE_MIN_OFFSET: f32 = 0.06;
+
+/// Nearest points (the point excluded) that show whether the zero set runs between two layers
+/// of points: a wall's two sides, merged into one sheet.
+const ZERO_SIDE_NEIGHBOURS: usize = 128;
+
+/// Largest share of those on the zero set: a single surface's points lie on it, or about it
+/// under noise; a merged wall's two sides leave a gap around it.
+const ZERO_SIDE_MAX_ON_SHARE: f32 = 0.1;
+
+/// Range (both ends excluded) of the share of those on the positive side: the two sides there.
+const ZERO_SIDE_SHARE_RANGE: (f32, f32) = (0.2, 0.8);
 
 /// Pooled evidence at which the confidence is halfway between "no evidence" (0.5) and the
 /// share of agreeing evidence: about one view's worth for each pooled neighbour.
@@ -493,6 +514,11 @@ impl Neighbourhoods {
         Self { k, rows: found.into_iter().flatten().map(|n| n.0).collect(), radii, spacing }
     }
 
+    /// The median distance to the `SPACING_NEIGHBOUR`-th neighbour.
+    pub(crate) fn spacing(&self) -> f32 {
+        self.spacing
+    }
+
     /// The nearest points of point `i`, nearest first, `i` itself left out.
     fn of(&self, i: usize) -> impl Iterator<Item = usize> + '_ {
         self.rows[i * self.k..(i + 1) * self.k].iter().map(|&j| j as usize).filter(move |&j| j != i)
@@ -556,6 +582,16 @@ pub(crate) fn turn_lone_signs(points: &[[f32; 3]], normals: &mut [[f32; 3]], nea
 /// many were turned.
 pub(crate) fn turn_weak_field_signs(points: &[[f32; 3]], normals: &mut [[f32; 3]], near: &Neighbourhoods, gradient_norms: &[f32], confidence: &mut [f32]) -> usize {
     let turns = weak_field_turns(points, normals, near, gradient_norms, confidence);
+    turn_where(normals, confidence, &turns)
+}
+
+/// Turns the outward unit `normals` of `points` (`index` indexing them, `spacing` their median
+/// spacing) that face the zero set of the field, where it runs through a wall between two
+/// layers of points ([`zero_set_side_turns`]; `values` the field at the points, `directions`
+/// its gradient's there, either sign), each point's `confidence` with its sign; returns how
+/// many were turned.
+pub(crate) fn turn_to_zero_set_sides(points: &[[f32; 3]], normals: &mut [[f32; 3]], index: &PointIndex, spacing: f32, field: (&[f32], &[[f32; 3]]), confidence: &mut [f32]) -> usize {
+    let turns = zero_set_side_turns(points, normals, index, spacing, field.0, field.1);
     turn_where(normals, confidence, &turns)
 }
 
@@ -731,6 +767,36 @@ fn weak_field_turns(points: &[[f32; 3]], normals: &[[f32; 3]], near: &Neighbourh
         }
     }
     sign.iter().map(|&s| s < 0).collect()
+}
+
+/// Which of the outward unit `normals` of `points` to turn because they face the field's zero
+/// set across a wall whose two sides it merged into one sheet. There the two sides lie on
+/// either side of the zero set and each side's outward normal points away from it:
+/// `sign(f) grad f` (`values`, `directions`), up to one sign for the whole cloud, taken from
+/// its agreement with `normals`. A normal that disagrees with it is turned where the point
+/// lies at least `ZERO_SIDE_MIN_OFFSET` spacings off the zero set and its
+/// `ZERO_SIDE_NEIGHBOURS` nearest show a wall: at most `ZERO_SIDE_MAX_ON_SHARE` of them on the
+/// zero set and a share within `ZERO_SIDE_SHARE_RANGE` on its positive side. A single surface's
+/// points lie on its zero set, or about it under noise, which fills the gap (BENCHMARKS.md,
+/// "Away from the zero set on clean and low-noise walls").
+fn zero_set_side_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, spacing: f32, values: &[f32], directions: &[[f32; 3]]) -> Vec<bool> {
+    let away: Vec<[f32; 3]> = values.iter().zip(directions).map(|(&f, d)| d.map(|v| if f < 0.0 { -v } else { v })).collect();
+    let agreement: f64 = away.iter().zip(normals).map(|(a, n)| f64::from(dot(*a, *n))).sum();
+    let sign = if agreement < 0.0 { -1.0 } else { 1.0 };
+    let least = ZERO_SIDE_MIN_OFFSET * spacing;
+    (0..points.len())
+        .into_par_iter()
+        .map(|i| {
+            if values[i].abs() < least || sign * dot(away[i], normals[i]) >= 0.0 {
+                return false;
+            }
+            let nearest = index.nearest(points[i], ZERO_SIDE_NEIGHBOURS + 1);
+            let others = nearest.iter().map(|&(j, _)| j as usize).filter(|&j| j != i).take(ZERO_SIDE_NEIGHBOURS);
+            let (count, on, positive) = others.fold((0usize, 0usize, 0usize), |(c, o, p), j| (c + 1, o + usize::from(values[j].abs() < least), p + usize::from(values[j] > 0.0)));
+            let (count, share) = (count as f32, positive as f32 / count.max(1) as f32);
+            count > 0.0 && on as f32 <= ZERO_SIDE_MAX_ON_SHARE * count && share > ZERO_SIDE_SHARE_RANGE.0 && share < ZERO_SIDE_SHARE_RANGE.1
+        })
+        .collect()
 }
 
 /// Whether `points[j]` lies on the layer of `points[i]` (`spacing` apart, unit `normals`):
@@ -920,6 +986,60 @@ mod tests {
         let few = &points[..5];
         let near = Neighbourhoods::new(few, &PointIndex::new(few));
         assert!((0..5).all(|i| near.of(i).count() == 4));
+    }
+
+    /// `turn_to_zero_set_sides` on `points` with the field's `values` and `directions` there.
+    fn zero_set_side_turned(points: &[[f32; 3]], normals: &mut [[f32; 3]], values: &[f32], directions: &[[f32; 3]], confidence: &mut [f32]) -> usize {
+        let index = PointIndex::new(points);
+        let spacing = Neighbourhoods::new(points, &index).spacing();
+        turn_to_zero_set_sides(points, normals, &index, spacing, (values, directions), confidence)
+    }
+
+    #[test]
+    fn the_sides_of_a_merged_wall_face_away_from_its_zero_set() {
+        // a plate 1.1 spacings thick whose field put one sheet through its middle (f = z -
+        // 0.0055), so both sides face +z; far off, a plane on the zero set facing +z, right
+        let mut points = plate(0.011);
+        points.extend((0..1600).map(|k| [0.01 * (k % 40) as f32, 0.01 * (k / 40) as f32, 1.0]));
+        let values: Vec<f32> = points.iter().map(|p| if p[2] > 0.5 { 0.0 } else { p[2] - 0.0055 }).collect();
+        for gradient in [1.0f32, -1.0] {
+            // either sign convention of the field: the cloud's own normals fix the sign
+            let directions = vec![[0.0, 0.0, gradient]; points.len()];
+            let mut normals = vec![[0.0f32, 0.0, 1.0]; points.len()];
+            let mut confidence = vec![0.8f32; points.len()];
+            assert_eq!(zero_set_side_turned(&points, &mut normals, &values, &directions, &mut confidence), 1600, "gradient {gradient}");
+            for (i, (n, c)) in normals.iter().zip(&confidence).enumerate() {
+                let lower = i < 1600;
+                assert_eq!(*n, [0.0, 0.0, if lower { -1.0 } else { 1.0 }], "point {i}, gradient {gradient}");
+                assert!((c - if lower { 0.2 } else { 0.8 }).abs() < 1e-6, "point {i}: confidence {c}");
+            }
+        }
+    }
+
+    #[test]
+    fn points_about_their_own_zero_set_or_on_one_side_of_it_are_not_turned() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        // a plane under noise of a fifth of a spacing, its field's zero set through it: the
+        // points below it face away from the zero set's positive side, but their neighbours
+        // fill the gap about it
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let jitter = Normal::new(0.0f32, 0.002).unwrap();
+        let points: Vec<[f32; 3]> = (0..1600).map(|k| [0.01 * (k % 40) as f32, 0.01 * (k / 40) as f32, jitter.sample(&mut rng)]).collect();
+        let values: Vec<f32> = points.iter().map(|p| p[2]).collect();
+        let directions = vec![[0.0f32, 0.0, 1.0]; points.len()];
+        let mut normals = directions.clone();
+        let mut confidence = vec![0.8f32; points.len()];
+        assert!(values.iter().filter(|&&f| f < -0.0006).count() > 500, "candidates below the zero set");
+        assert_eq!(zero_set_side_turned(&points, &mut normals, &values, &directions, &mut confidence), 0);
+        // a clean plane whose zero set lies a third of a spacing below it, half of its normals
+        // facing down: off the zero set with a gap about it, but all on one side, no wall
+        let points = plate(0.011)[..1600].to_vec();
+        let values = vec![0.0033f32; points.len()];
+        let mut normals: Vec<[f32; 3]> = (0..points.len()).map(|i| [0.0, 0.0, if i % 2 == 0 { 1.0 } else { -1.0 }]).collect();
+        let before = normals.clone();
+        assert_eq!(zero_set_side_turned(&points, &mut normals, &values, &directions, &mut confidence), 0);
+        assert_eq!(normals, before);
     }
 
     #[test]

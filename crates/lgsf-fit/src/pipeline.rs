@@ -5,7 +5,7 @@ use crate::convergence::{ConvergenceParams, ConvergenceWatch, StopReason, Traini
 use crate::inference::{aggregate_normals, project_points, sample_field, Aggregation, FieldSample, EVAL_CHUNK};
 use crate::local_directions::{blend_jets, take_jets, take_resolved_planes, BlendCounts, BlendParams, LocalFitParams};
 use crate::network::{Mlp, Workspace};
-use crate::orientation::{check_orientation, face_viewpoints, turn_by_parity, turn_lone_signs, turn_stacked_layers, turn_weak_field_signs, FieldCrossings, Neighbourhoods, OrientationCheck, OrientationParams, PointContext};
+use crate::orientation::{check_orientation, face_viewpoints, turn_by_parity, turn_lone_signs, turn_stacked_layers, turn_to_zero_set_sides, turn_weak_field_signs, FieldCrossings, Neighbourhoods, OrientationCheck, OrientationParams, PointContext};
 use crate::train::{Schedule, Trainer, TrainingSet};
 use crate::{CancelToken, FitConfig, Init, FitError, FitOutput, FitSummary, LossTerms, OrientationSource, Progress, ProgressFn, SignEvidence, Stage, StoredField, Task, TrainingRound};
 use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, adaptive_jets, find_outliers, local_planes, cloud_noise_ratio, noise_neighbours, winding_ambiguity, GridSpec, Normalization, OutlierRule, PointIndex, QuerySampling, WindingParams};
@@ -159,7 +159,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
     let final_loss = field.final_loss;
     let stop_reason = field.round.stop_reason;
 
-    let Oriented { normals: inlier_normals, check: orientation, local_fit_points, blended, stacked_layer_turns, parity_turns, lone_point_turns, weak_field_turns } = oriented;
+    let Oriented { normals: inlier_normals, check: orientation, local_fit_points, blended, stacked_layer_turns, parity_turns, lone_point_turns, weak_field_turns, zero_set_side_turns } = oriented;
     // Outliers take the field's normal at their place, turned as the cloud was (or to face
     // their viewpoint), and no evidence for its sign.
     let (normals, confidence) = stages.run(Stage::Inference, |_| {
@@ -239,6 +239,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
             parity_turns,
             lone_point_turns,
             weak_field_turns,
+            zero_set_side_turns,
             weak_share,
             weak_refit,
             weak_refit_kept,
@@ -498,8 +499,10 @@ struct Oriented {
     parity_turns: usize,
     /// Normals turned then because their sign stood alone against their neighbours'.
     lone_point_turns: usize,
-    /// Normals turned last where the field is weak, to the sign of their layer.
+    /// Normals turned then where the field is weak, to the sign of their layer.
     weak_field_turns: usize,
+    /// Normals turned last to face away from the zero set through a merged wall.
+    zero_set_side_turns: usize,
 }
 
 /// Outward normals from the field's inward ones at `points` (normalized), whose sides of the
@@ -515,7 +518,9 @@ struct Oriented {
 /// same-facing layer in front of them are turned (`config.orient_stacked_layers`), then those
 /// the parity of the layers in front of them contradicts (`config.orient_by_parity`), then the
 /// points whose sign stands alone against their trusted neighbours' (`config.orient_lone_points`),
-/// then the points where the field is weak take their layer's sign (`config.orient_weak_field`).
+/// then the points where the field is weak take their layer's sign (`config.orient_weak_field`),
+/// then the two sides of a wall the field merged face away from its zero set
+/// (`config.orient_zero_set_sides`).
 fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], field: &FieldSample, viewpoints: Option<&[[f32; 3]]>, config: &FitConfig) -> Oriented {
     let f = field.f.as_slice();
     let mut normals: Vec<[f32; 3]> = inward.iter().map(|n| n.map(|v| -v)).collect();
@@ -538,7 +543,7 @@ fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], field: &FieldSampl
     // the final sign rules run where the visibility check flips (not where the signs faced
     // known viewpoints), on one set of neighbourhoods, which the check's sheets share
     let checked = viewpoints.is_none() && config.orient_by_visibility;
-    let any_rule = config.orient_stacked_layers || config.orient_by_parity || config.orient_lone_points || config.orient_weak_field;
+    let any_rule = config.orient_stacked_layers || config.orient_by_parity || config.orient_lone_points || config.orient_weak_field || config.orient_zero_set_sides;
     let near = (checked && any_rule).then(|| Neighbourhoods::new(points, &index));
     let mut check = match viewpoints {
         Some(views) => face_viewpoints(points, &mut normals, views),
@@ -591,7 +596,14 @@ fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], field: &FieldSampl
         Some(near) if config.orient_weak_field => turn_weak_field_signs(points, &mut normals, near, &field.gradient_norm, &mut check.confidence),
         _ => 0,
     };
-    Oriented { normals, check, local_fit_points, blended, stacked_layer_turns, parity_turns, lone_point_turns, weak_field_turns }
+    let zero_set_side_turns = match &near {
+        Some(near) if config.orient_zero_set_sides => {
+            let directions: Vec<[f32; 3]> = field.nbar.iter().map(|d| d.map(|v| v as f32)).collect();
+            turn_to_zero_set_sides(points, &mut normals, &index, near.spacing(), (f, &directions), &mut check.confidence)
+        }
+        _ => 0,
+    };
+    Oriented { normals, check, local_fit_points, blended, stacked_layer_turns, parity_turns, lone_point_turns, weak_field_turns, zero_set_side_turns }
 }
 
 /// Marching over the cloud's normalized bounding box padded by `mesh_padding`, mapped back.
