@@ -65,6 +65,7 @@ fn fit_writes_every_result_in_input_coordinates() {
     assert_eq!((&summary["local_fit_points"], &summary["jet_points"]), (&0.into(), &0.into()), "the tiny preset keeps the field's directions");
     assert_eq!(summary["stacked_layer_turns"], 0, "the tiny preset turns no stacked layers");
     assert_eq!(summary["lone_point_turns"], 0, "nor lone signs");
+    assert_eq!(summary["zero_set_side_turns"], 0, "nor sides of the zero set");
     let mean = summary["mean_confidence"].as_f64().unwrap();
     let expected = confidence.iter().map(|&c| f64::from(c)).sum::<f64>() / 1500.0;
     assert!((mean - expected).abs() < 1e-6, "{mean} vs {expected}");
