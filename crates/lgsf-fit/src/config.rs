@@ -378,8 +378,7 @@ pub struct FitConfig {
     /// Last (when the visibility check flips), turn a normal that faces the field's zero set
     /// where it runs through a wall whose two sides it merged into one sheet: the point lies
     /// off the zero set and its nearest points lie off it on both sides, with a gap around it
-    /// that a single surface's points, clean or noisy, fill (BENCHMARKS.md, "Away from the
-    /// zero set on clean and low-noise walls"). Off for noisy clouds in every preset
+    /// that a single surface's points, clean or noisy, fill (BENCHMARKS.md, "The gap about the zero set"). Off for noisy clouds in every preset
     /// (`noisy_orient_zero_set_sides`), whose points lie on both sides of their own surface.
     pub orient_zero_set_sides: bool,
     /// Where the scanner stood, in the input's coordinates: every normal is turned to face
@@ -616,8 +615,7 @@ impl FitConfig {
                 // two fields to keep")
                 weak_refit_share: Some(0.1),
                 // last, a clean or low-noise wall the field merged into one sheet has its two
-                // sides face away from it (BENCHMARKS.md, "Away from the zero set on clean and
-                // low-noise walls"); `fast`'s fields lie further from their points
+                // sides face away from it (BENCHMARKS.md, "The gap about the zero set"); `fast`'s fields lie further from their points
                 orient_zero_set_sides: true,
                 ..small_batch.clone()
             },

@@ -778,7 +778,7 @@ fn weak_field_turns(points: &[[f32; 3]], normals: &[[f32; 3]], near: &Neighbourh
 /// `ZERO_SIDE_NEIGHBOURS` nearest show a wall: at most `ZERO_SIDE_MAX_ON_SHARE` of them on the
 /// zero set and a share within `ZERO_SIDE_SHARE_RANGE` on its positive side. A single surface's
 /// points lie on its zero set, or about it under noise, which fills the gap (BENCHMARKS.md,
-/// "Away from the zero set on clean and low-noise walls").
+/// "The gap about the zero set").
 fn zero_set_side_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, spacing: f32, values: &[f32], directions: &[[f32; 3]]) -> Vec<bool> {
     let away: Vec<[f32; 3]> = values.iter().zip(directions).map(|(&f, d)| d.map(|v| if f < 0.0 { -v } else { v })).collect();
     let agreement: f64 = away.iter().zip(normals).map(|(a, n)| f64::from(dot(*a, *n))).sum();
