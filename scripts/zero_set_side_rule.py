@@ -31,7 +31,8 @@ regions along 10-nearest-neighbour edges, and a region of at least 5 points and 
 points across the sheet (M from `--min`, at least 1).
 
 With `--gap-share Q` (and `--gap-neighbours K`, 128 unless given) a point is turned only
-where at most a share Q of its K nearest lie on the zero set (`|f|` under `tau` spacings) and
+where at most a share Q of its K nearest lie on the zero set (`|f|` under `--gap` spacings,
+`tau` unless given) and
 between a fifth and four fifths on its positive side: the gap about a merged wall's sheet, which
 a single surface's points, on it or about it under noise, fill. This is the rule `lgsf` runs
 (`--orient-zero-set-sides`) at `--spacing-neighbour 4 --tau 0.06 --min 0 --gap-neighbours 128
@@ -111,11 +112,11 @@ def region_turns(c, candidates, confirmed, share, largest):
     return turn
 
 
-def gap_turns(c, f, candidates, tau, neighbours, share):
-    """The candidates where at most `share` of their `neighbours` nearest lie within `tau` of the
+def gap_turns(c, f, candidates, gap, neighbours, share):
+    """The candidates where at most `share` of their `neighbours` nearest lie within `gap` of the
     zero set and between a fifth and four fifths on its positive side."""
     nb = c.tree.query(c.p, neighbours + 1)[1][:, 1:]
-    on = np.mean(np.abs(f[nb]) < tau, 1)
+    on = np.mean(np.abs(f[nb]) < gap, 1)
     positive = np.mean(f[nb] > 0, 1)
     return candidates & (on <= share) & (positive > 0.2) & (positive < 0.8)
 
@@ -149,8 +150,9 @@ def measure(cloud, out, taus, mins, shares, largest_shares, spacing_neighbour=6,
         candidates = disagree & (np.abs(f) >= tau)
         for least in mins:
             if gaps:
-                turns = [(f"{least}, gap {share} of {k}", gap_turns(c, f, candidates & (count >= least), tau, k, share))
-                         for k, share in gaps]
+                turns = [(f"{least}, gap {share} of {k} within {gap or tau}",
+                          gap_turns(c, f, candidates & (count >= least), gap or tau, k, share))
+                         for k, share, gap in gaps]
             elif shares:
                 turns = [(f"{least}, region {share} of at most {largest}",
                           region_turns(c, candidates, count >= max(least, 1), share, largest * len(p)))
@@ -174,6 +176,8 @@ def main():
     ap.add_argument("--spacing-neighbour", type=int, default=6, help="the neighbour whose median distance is the spacing")
     ap.add_argument("--gap-share", default="", help="most shares of the nearest points on the zero set, comma-separated")
     ap.add_argument("--gap-neighbours", default="128", help="with --gap-share: nearest points looked at, comma-separated")
+    ap.add_argument("--gap", default="", help="with --gap-share: |f| in spacings under which a point is on the zero set "
+                    "(default: tau), comma-separated")
     args = ap.parse_args()
     if args.spacing_neighbour >= 11:
         ap.error("--spacing-neighbour must be under 11 (the neighbours FittedCloud keeps)")
@@ -181,7 +185,9 @@ def main():
     mins = [int(m) for m in args.min.split(",")]
     shares = [float(v) for v in args.region_share.split(",") if v]
     largest_shares = [float(v) for v in args.region_max.split(",")]
-    gaps = [(int(k), float(q)) for k in args.gap_neighbours.split(",") for q in args.gap_share.split(",") if q]
+    gap_widths = [float(g) for g in args.gap.split(",") if g] or [None]
+    gaps = [(int(k), float(q), g) for k in args.gap_neighbours.split(",") for q in args.gap_share.split(",") if q
+            for g in gap_widths]
     print("| cloud | field | tau | min | turned | of them right | inward before | inward after |")
     print("|---|---|---|---|---|---|---|---|")
     for pair in args.pairs:
