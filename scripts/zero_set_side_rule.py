@@ -112,10 +112,9 @@ def region_turns(c, candidates, confirmed, share, largest):
     return turn
 
 
-def gap_turns(c, f, candidates, gap, neighbours, share):
-    """The candidates where at most `share` of their `neighbours` nearest lie within `gap` of the
-    zero set and between a fifth and four fifths on its positive side."""
-    nb = c.tree.query(c.p, neighbours + 1)[1][:, 1:]
+def gap_turns(f, candidates, gap, nb, share):
+    """The candidates where at most `share` of their nearest points (`nb`, one row each) lie
+    within `gap` of the zero set and between a fifth and four fifths on its positive side."""
     on = np.mean(np.abs(f[nb]) < gap, 1)
     positive = np.mean(f[nb] > 0, 1)
     return candidates & (on <= share) & (positive > 0.2) & (positive < 0.8)
@@ -138,6 +137,8 @@ def measure(cloud, out, taus, mins, shares, largest_shares, spacing_neighbour=6,
     rule_right = np.sum(rule * gt, 1) > 0
     disagree = np.sum(rule * n, 1) < 0
     nb = c.tree.query(p, NEIGHBOURS + 1)[1][:, 1:]
+    # each neighbourhood size of the gap test queried once, for every tau, M and share
+    gap_rows = {k: c.tree.query(p, k + 1)[1][:, 1:] for k in sorted({k for k, _, _ in gaps})}
     rel = (p[nb] - p[:, None, :]) / spacing
     along = np.einsum("ikj,ij->ik", rel, g)
     lateral = np.linalg.norm(rel - along[..., None] * g[:, None, :], axis=2)
@@ -151,7 +152,7 @@ def measure(cloud, out, taus, mins, shares, largest_shares, spacing_neighbour=6,
         for least in mins:
             if gaps:
                 turns = [(f"{least}, gap {share} of {k} within {gap or tau}",
-                          gap_turns(c, f, candidates & (count >= least), gap or tau, k, share))
+                          gap_turns(f, candidates & (count >= least), gap or tau, gap_rows[k], share))
                          for k, share, gap in gaps]
             elif shares:
                 turns = [(f"{least}, region {share} of at most {largest}",
