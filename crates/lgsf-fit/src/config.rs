@@ -11,7 +11,7 @@ const MAX_DENOISE_ROUNDS: usize = 10;
 const MAX_TIME_BUDGET_S: f64 = 30.0 * 86_400.0;
 
 /// The fields the noisy profile replaces, with their `noisy_*` counterparts.
-const NOISY_COUNTERPARTS: [(&str, &str); 18] = [
+const NOISY_COUNTERPARTS: [(&str, &str); 19] = [
     ("max_iter", "noisy_max_iter"),
     ("knn_k", "noisy_knn_k"),
     ("kappa", "noisy_kappa"),
@@ -26,6 +26,7 @@ const NOISY_COUNTERPARTS: [(&str, &str); 18] = [
     ("orient_lone_points", "noisy_orient_lone_points"),
     ("orient_weak_field", "noisy_orient_weak_field"),
     ("orient_zero_set_sides", "noisy_orient_zero_set_sides"),
+    ("zero_set_side_gap_share", "noisy_zero_set_side_gap_share"),
     ("local_fit", "noisy_local_fit"),
     ("jet_directions", "noisy_jet_directions"),
     ("eikonal_weight", "noisy_eikonal_weight"),
@@ -278,6 +279,8 @@ pub struct FitConfig {
     pub noisy_orient_weak_field: bool,
     /// `orient_zero_set_sides` for a noisy cloud.
     pub noisy_orient_zero_set_sides: bool,
+    /// `zero_set_side_gap_share` for a noisy cloud.
+    pub noisy_zero_set_side_gap_share: f64,
     /// Refits on the denoised cloud after the first projection (at most 10).
     pub denoise_rounds: usize,
     /// Flip the normals whose sign the cloud's visibility contradicts: each point is looked
@@ -379,8 +382,13 @@ pub struct FitConfig {
     /// where it runs through a wall whose two sides it merged into one sheet: the point lies
     /// off the zero set and its nearest points lie off it on both sides, with a gap around it
     /// that a single surface's points, clean or noisy, fill (BENCHMARKS.md, "The gap about the zero set"). Off for noisy clouds in every preset
-    /// (`noisy_orient_zero_set_sides`), whose points lie on both sides of their own surface.
+    /// (`noisy_orient_zero_set_sides`), whose points lie on both sides of their own surface:
+    /// there it turns a single surface's points too, and the winding ambiguity, which falls
+    /// with such turns, cannot tell (BENCHMARKS.md, "Noisy merged walls").
     pub orient_zero_set_sides: bool,
+    /// The zero-set side rule's gap: the largest share, in [0, 1], of a point's 128 nearest
+    /// points that may lie on the zero set (within 0.06 spacings of it) for the rule to turn it.
+    pub zero_set_side_gap_share: f64,
     /// Where the scanner stood, in the input's coordinates: every normal is turned to face
     /// it (`n . (viewpoint - p) >= 0`) instead of taking the visibility check's sign. For a
     /// single capture, an open surface whose sides the field alone cannot tell.
@@ -503,6 +511,8 @@ impl FitConfig {
             noisy_orient_weak_field: false,
             orient_zero_set_sides: false,
             noisy_orient_zero_set_sides: false,
+            zero_set_side_gap_share: 0.1,
+            noisy_zero_set_side_gap_share: 0.1,
             viewpoint: None,
             orient_to_sensors: false,
             orientation_views: 64,
@@ -659,7 +669,7 @@ impl FitConfig {
     /// scales the preset's warm-up by the same factor. A field the noisy profile replaces
     /// (`max_iter`, `knn_k`, `kappa`, `theta_deg`, `denoise_rounds`, `orient_by_visibility`,
     /// `orientation_evidence`, `orientation_threshold`, `orient_globally`, `orient_stacked_layers`,
-    /// `orient_by_parity`, `orient_lone_points`, `orient_weak_field`, `orient_zero_set_sides`, `local_fit`, `jet_directions`), given without its `noisy_*` counterpart, sets both: an explicit
+    /// `orient_by_parity`, `orient_lone_points`, `orient_weak_field`, `orient_zero_set_sides`, `zero_set_side_gap_share`, `local_fit`, `jet_directions`), given without its `noisy_*` counterpart, sets both: an explicit
     /// value is meant for every cloud.
     pub fn from_params(params: &serde_json::Value) -> Result<Self, ConfigError> {
         let obj = match params {
@@ -816,6 +826,9 @@ impl FitConfig {
         if [self.weak_refit_share, self.noisy_weak_refit_share].iter().flatten().any(|s| !(0.0..=1.0).contains(s)) {
             return fail("weak_refit_share and noisy_weak_refit_share must be in [0, 1]");
         }
+        if ![self.zero_set_side_gap_share, self.noisy_zero_set_side_gap_share].iter().all(|s| (0.0..=1.0).contains(s)) {
+            return fail("zero_set_side_gap_share and noisy_zero_set_side_gap_share must be in [0, 1]");
+        }
         Ok(())
     }
 
@@ -848,6 +861,7 @@ impl FitConfig {
             orient_lone_points: self.noisy_orient_lone_points,
             orient_weak_field: self.noisy_orient_weak_field,
             orient_zero_set_sides: self.noisy_orient_zero_set_sides,
+            zero_set_side_gap_share: self.noisy_zero_set_side_gap_share,
             jet_directions: self.noisy_jet_directions,
             eikonal_weight: self.noisy_eikonal_weight,
             weak_refit_share: self.noisy_weak_refit_share,
@@ -943,6 +957,18 @@ mod tests {
         assert_eq!((c.eikonal_weight, c.adapted_to_noise(1.0).eikonal_weight), (0.1, 0.1), "given alone, for every cloud");
         let c = FitConfig::from_params(&serde_json::json!({"eikonal_weight": 0.1, "noisy_eikonal_weight": 0.0})).unwrap();
         assert_eq!((c.adapted_to_noise(0.0).eikonal_weight, c.adapted_to_noise(1.0).eikonal_weight), (0.1, 0.0));
+    }
+
+    #[test]
+    fn the_zero_set_side_rule_has_its_own_gap_for_noisy_clouds() {
+        let c = FitConfig::from_params(&serde_json::json!({"zero_set_side_gap_share": 0.3})).unwrap();
+        assert_eq!((c.zero_set_side_gap_share, c.adapted_to_noise(1.0).zero_set_side_gap_share), (0.3, 0.3), "given alone, for every cloud");
+        let c = FitConfig::from_params(&serde_json::json!({"zero_set_side_gap_share": 0.1, "noisy_zero_set_side_gap_share": 0.2})).unwrap();
+        assert_eq!((c.adapted_to_noise(0.0).zero_set_side_gap_share, c.adapted_to_noise(1.0).zero_set_side_gap_share), (0.1, 0.2));
+        for share in [-0.1, 1.5, f64::NAN] {
+            assert!(FitConfig { zero_set_side_gap_share: share, ..FitConfig::default() }.validate().is_err(), "{share}");
+            assert!(FitConfig { noisy_zero_set_side_gap_share: share, ..FitConfig::default() }.validate().is_err(), "noisy {share}");
+        }
     }
 
     #[test]

@@ -211,10 +211,6 @@ const ZERO_SIDE_MIN_OFFSET: f32 = 0.06;
 /// of points: a wall's two sides, merged into one sheet.
 const ZERO_SIDE_NEIGHBOURS: usize = 128;
 
-/// Largest share of those on the zero set: a single surface's points lie on it, or about it
-/// under noise; a merged wall's two sides leave a gap around it.
-const ZERO_SIDE_MAX_ON_SHARE: f32 = 0.1;
-
 /// Range (both ends excluded) of the share of those on the positive side: the two sides there.
 const ZERO_SIDE_SHARE_RANGE: (f32, f32) = (0.2, 0.8);
 
@@ -588,10 +584,10 @@ pub(crate) fn turn_weak_field_signs(points: &[[f32; 3]], normals: &mut [[f32; 3]
 /// Turns the outward unit `normals` of `points` (`index` indexing them, `spacing` their median
 /// spacing) that face the zero set of the field, where it runs through a wall between two
 /// layers of points ([`zero_set_side_turns`]; `values` the field at the points, `directions`
-/// its gradient's there, either sign), each point's `confidence` with its sign; returns how
-/// many were turned.
-pub(crate) fn turn_to_zero_set_sides(points: &[[f32; 3]], normals: &mut [[f32; 3]], index: &PointIndex, spacing: f32, field: (&[f32], &[[f32; 3]]), confidence: &mut [f32]) -> usize {
-    let turns = zero_set_side_turns(points, normals, index, spacing, field.0, field.1);
+/// its gradient's there, either sign; `gap_share` the largest share of a point's nearest on
+/// the zero set), each point's `confidence` with its sign; returns how many were turned.
+pub(crate) fn turn_to_zero_set_sides(points: &[[f32; 3]], normals: &mut [[f32; 3]], index: &PointIndex, spacing: f32, field: (&[f32], &[[f32; 3]]), gap_share: f32, confidence: &mut [f32]) -> usize {
+    let turns = zero_set_side_turns(points, normals, index, spacing, field, gap_share);
     turn_where(normals, confidence, &turns)
 }
 
@@ -775,11 +771,11 @@ fn weak_field_turns(points: &[[f32; 3]], normals: &[[f32; 3]], near: &Neighbourh
 /// `sign(f) grad f` (`values`, `directions`), up to one sign for the whole cloud, taken from
 /// its agreement with `normals`. A normal that disagrees with it is turned where the point
 /// lies at least `ZERO_SIDE_MIN_OFFSET` spacings off the zero set and its
-/// `ZERO_SIDE_NEIGHBOURS` nearest show a wall: at most `ZERO_SIDE_MAX_ON_SHARE` of them on the
+/// `ZERO_SIDE_NEIGHBOURS` nearest show a wall: at most a share `gap_share` of them on the
 /// zero set and a share within `ZERO_SIDE_SHARE_RANGE` on its positive side. A single surface's
 /// points lie on its zero set, or about it under noise, which fills the gap (BENCHMARKS.md,
 /// "The gap about the zero set").
-fn zero_set_side_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, spacing: f32, values: &[f32], directions: &[[f32; 3]]) -> Vec<bool> {
+fn zero_set_side_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, spacing: f32, (values, directions): (&[f32], &[[f32; 3]]), gap_share: f32) -> Vec<bool> {
     let away: Vec<[f32; 3]> = values.iter().zip(directions).map(|(&f, d)| d.map(|v| if f < 0.0 { -v } else { v })).collect();
     let agreement: f64 = away.iter().zip(normals).map(|(a, n)| f64::from(dot(*a, *n))).sum();
     let sign = if agreement < 0.0 { -1.0 } else { 1.0 };
@@ -794,7 +790,7 @@ fn zero_set_side_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointI
             let others = nearest.iter().map(|&(j, _)| j as usize).filter(|&j| j != i).take(ZERO_SIDE_NEIGHBOURS);
             let (count, on, positive) = others.fold((0usize, 0usize, 0usize), |(c, o, p), j| (c + 1, o + usize::from(values[j].abs() < least), p + usize::from(values[j] > 0.0)));
             let (count, share) = (count as f32, positive as f32 / count.max(1) as f32);
-            count > 0.0 && on as f32 <= ZERO_SIDE_MAX_ON_SHARE * count && share > ZERO_SIDE_SHARE_RANGE.0 && share < ZERO_SIDE_SHARE_RANGE.1
+            count > 0.0 && on as f32 <= gap_share * count && share > ZERO_SIDE_SHARE_RANGE.0 && share < ZERO_SIDE_SHARE_RANGE.1
         })
         .collect()
 }
@@ -988,11 +984,17 @@ mod tests {
         assert!((0..5).all(|i| near.of(i).count() == 4));
     }
 
-    /// `turn_to_zero_set_sides` on `points` with the field's `values` and `directions` there.
+    /// `turn_to_zero_set_sides` on `points` with the field's `values` and `directions` there,
+    /// at the clean clouds' gap share.
     fn zero_set_side_turned(points: &[[f32; 3]], normals: &mut [[f32; 3]], values: &[f32], directions: &[[f32; 3]], confidence: &mut [f32]) -> usize {
+        zero_set_side_turned_at(points, normals, (values, directions), crate::FitConfig::default().zero_set_side_gap_share as f32, confidence)
+    }
+
+    /// `turn_to_zero_set_sides` at gap share `gap_share`.
+    fn zero_set_side_turned_at(points: &[[f32; 3]], normals: &mut [[f32; 3]], field: (&[f32], &[[f32; 3]]), gap_share: f32, confidence: &mut [f32]) -> usize {
         let index = PointIndex::new(points);
         let spacing = Neighbourhoods::new(points, &index).spacing();
-        turn_to_zero_set_sides(points, normals, &index, spacing, (values, directions), confidence)
+        turn_to_zero_set_sides(points, normals, &index, spacing, field, gap_share, confidence)
     }
 
     #[test]
@@ -1032,6 +1034,10 @@ mod tests {
         let mut confidence = vec![0.8f32; points.len()];
         assert!(values.iter().filter(|&&f| f < -0.0006).count() > 500, "candidates below the zero set");
         assert_eq!(zero_set_side_turned(&points, &mut normals, &values, &directions, &mut confidence), 0);
+        // about a quarter of each point's nearest lie on the zero set: a gap share above that
+        // no longer spares the plane, and one side of it is turned
+        let turned = zero_set_side_turned_at(&points, &mut normals.clone(), (&values, &directions), 0.5, &mut confidence.clone());
+        assert!((400..1000).contains(&turned), "{turned} turned at a gap share of 0.5");
         // a clean plane whose zero set lies a third of a spacing below it, half of its normals
         // facing down: off the zero set with a gap about it, but all on one side, no wall
         let points = plate(0.011)[..1600].to_vec();

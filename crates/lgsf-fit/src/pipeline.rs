@@ -599,7 +599,7 @@ fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], field: &FieldSampl
     let zero_set_side_turns = match &near {
         Some(near) if config.orient_zero_set_sides => {
             let directions: Vec<[f32; 3]> = field.nbar.iter().map(|d| d.map(|v| v as f32)).collect();
-            turn_to_zero_set_sides(points, &mut normals, &index, near.spacing(), (f, &directions), &mut check.confidence)
+            turn_to_zero_set_sides(points, &mut normals, &index, near.spacing(), (f, &directions), config.zero_set_side_gap_share as f32, &mut check.confidence)
         }
         _ => 0,
     };
