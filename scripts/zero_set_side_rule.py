@@ -151,8 +151,8 @@ def measure(cloud, out, taus, mins, shares, largest_shares, spacing_neighbour=6,
         candidates = disagree & (np.abs(f) >= tau)
         for least in mins:
             if gaps:
-                turns = [(f"{least}, gap {share} of {k} within {gap or tau}",
-                          gap_turns(f, candidates & (count >= least), gap or tau, gap_rows[k], share))
+                turns = [(f"{least}, gap {share} of {k} within {tau if gap is None else gap}",
+                          gap_turns(f, candidates & (count >= least), tau if gap is None else gap, gap_rows[k], share))
                          for k, share, gap in gaps]
             elif shares:
                 turns = [(f"{least}, region {share} of at most {largest}",

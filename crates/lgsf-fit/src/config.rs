@@ -381,10 +381,11 @@ pub struct FitConfig {
     /// Last (when the visibility check flips), turn a normal that faces the field's zero set
     /// where it runs through a wall whose two sides it merged into one sheet: the point lies
     /// off the zero set and its nearest points lie off it on both sides, with a gap around it
-    /// that a single surface's points, clean or noisy, fill (BENCHMARKS.md, "The gap about the zero set"). Off for noisy clouds in every preset
-    /// (`noisy_orient_zero_set_sides`), whose points lie on both sides of their own surface:
-    /// there it turns a single surface's points too, and the winding ambiguity, which falls
-    /// with such turns, cannot tell (BENCHMARKS.md, "Noisy merged walls").
+    /// that a single surface's points, clean or noisy, fill (BENCHMARKS.md, "The gap about the
+    /// zero set"). Off for noisy clouds in every preset (`noisy_orient_zero_set_sides`), whose
+    /// points lie on both sides of their own surface: there it turns a single surface's points
+    /// too, and the winding ambiguity, which falls with such turns, cannot tell (BENCHMARKS.md,
+    /// "Noisy merged walls").
     pub orient_zero_set_sides: bool,
     /// The zero-set side rule's gap: the largest share, in [0, 1], of a point's 128 nearest
     /// points that may lie on the zero set (within 0.06 spacings of it) for the rule to turn it.
@@ -625,7 +626,8 @@ impl FitConfig {
                 // two fields to keep")
                 weak_refit_share: Some(0.1),
                 // last, a clean or low-noise wall the field merged into one sheet has its two
-                // sides face away from it (BENCHMARKS.md, "The gap about the zero set"); `fast`'s fields lie further from their points
+                // sides face away from it (BENCHMARKS.md, "The gap about the zero set"); `fast`'s
+                // fields lie further from their points
                 orient_zero_set_sides: true,
                 ..small_batch.clone()
             },
@@ -777,9 +779,9 @@ impl FitConfig {
         if self.denoise_rounds > MAX_DENOISE_ROUNDS || self.noisy_denoise_rounds > MAX_DENOISE_ROUNDS {
             return fail(&format!("denoise_rounds and noisy_denoise_rounds must be at most {MAX_DENOISE_ROUNDS}"));
         }
-        let thresholds_ok = [self.orientation_threshold, self.noisy_orientation_threshold, self.stacked_layer_field_share].iter().all(|t| (0.0..=1.0).contains(t));
-        if !(8..=1024).contains(&self.orientation_views) || !thresholds_ok {
-            return fail("orientation_views must be in 8..=1024 and orientation_threshold, noisy_orientation_threshold and stacked_layer_field_share in [0, 1]");
+        let shares = [self.orientation_threshold, self.noisy_orientation_threshold, self.stacked_layer_field_share, self.zero_set_side_gap_share, self.noisy_zero_set_side_gap_share];
+        if !(8..=1024).contains(&self.orientation_views) || !shares.iter().all(|t| (0.0..=1.0).contains(t)) {
+            return fail("orientation_views must be in 8..=1024 and orientation_threshold, noisy_orientation_threshold, stacked_layer_field_share, zero_set_side_gap_share and noisy_zero_set_side_gap_share in [0, 1]");
         }
         let local_ok = (4..=64).contains(&self.local_fit_neighbours)
             && (0.0..=1.0 / 3.0).contains(&self.local_fit_max_variation)
@@ -825,9 +827,6 @@ impl FitConfig {
         }
         if [self.weak_refit_share, self.noisy_weak_refit_share].iter().flatten().any(|s| !(0.0..=1.0).contains(s)) {
             return fail("weak_refit_share and noisy_weak_refit_share must be in [0, 1]");
-        }
-        if ![self.zero_set_side_gap_share, self.noisy_zero_set_side_gap_share].iter().all(|s| (0.0..=1.0).contains(s)) {
-            return fail("zero_set_side_gap_share and noisy_zero_set_side_gap_share must be in [0, 1]");
         }
         Ok(())
     }
