@@ -4,6 +4,7 @@
     pip install numpy scikit-image
     python3 scripts/make_stress_meshes.py --out stress-meshes
     python3 ../shared/bench/make_bench.py --meshes stress-meshes --out stress-20k --points 20000
+    python3 scripts/make_stress_meshes.py --out held-out-meshes --set held-out
 
 Every shape is a constructive solid (unions, intersections and differences of exact signed
 distance functions of boxes, spheres, cylinders and tori) with thin parts: plates, fins,
@@ -18,6 +19,10 @@ Each shape is laid out in a box of diagonal 0.8-1.2; the script prints its thinn
 a share of the shape's own bounding-box diagonal, which is what reads against the noise
 levels (0.12%, 0.6%, 1.2% of the diagonal): 0.5% to 1.9% for the thinnest parts, up to 6%
 for the thickest fin.
+
+`--set held-out` writes four other thin shells instead (a pipe, an open bin, a vase and a
+lampshade on legs, walls 1.2%-1.8% of the diagonal): shapes no rule or preset was chosen on,
+for checking a choice made on the stress set.
 """
 import argparse
 import os
@@ -153,10 +158,42 @@ def tray(p):
     return union(minus(outer, inner), divider)
 
 
+def pipe(p):
+    """A straight pipe open at both ends, its wall 1.2% thick."""
+    return minus(cylinder(p, (0, 0, 0), 0.20, 0.35, 2), cylinder(p, (0, 0, 0), 0.188, 0.4, 2))
+
+
+def bin_box(p):
+    """An open bin with 1.4% walls and a 2% floor, taller than it is wide."""
+    outer = box(p, (-0.22, -0.25, -0.16), (0.22, 0.25, 0.16))
+    inner = box(p, (-0.207, -0.232, -0.147), (0.207, 0.30, 0.147))
+    return minus(outer, inner)
+
+
+def vase(p):
+    """A spherical body with a 1.5% wall and a cylindrical neck, open at the top."""
+    body = minus(sphere(p, (0, 0, 0), 0.26), sphere(p, (0, 0, 0), 0.247))
+    neck = minus(cylinder(p, (0, 0.30, 0), 0.09, 0.08, 1), cylinder(p, (0, 0.30, 0), 0.077, 0.2, 1))
+    return minus(union(body, neck), cylinder(p, (0, 0.25, 0), 0.077, 0.3, 1))
+
+
+def lampshade(p):
+    """A cone frustum's shell open at both ends, its wall 1.2% across, on three 1.5% legs."""
+    r = 0.12 + 0.5 * (0.22 - p[..., 1])  # the radius falls from 0.3 at y = -0.14 to 0.12 at 0.22
+    radial = np.linalg.norm(p[..., [0, 2]], axis=-1)
+    shell = np.abs(radial - r) / np.sqrt(1.25) - 0.006
+    band = np.abs(p[..., 1] - 0.04) - 0.18
+    legs = [box(p, (0.27 * np.cos(a) - 0.0075, -0.30, 0.27 * np.sin(a) - 0.0075), (0.27 * np.cos(a) + 0.0075, -0.13, 0.27 * np.sin(a) + 0.0075)) for a in (0.3, 2.4, 4.5)]
+    return union(inter(shell, band), *legs)
+
+
 SHAPES = [finned_block, bracket, bowl, mug, aircraft, folded_sheet, chair, tray]
+# shapes no rule or preset was chosen on, for held-out checks (`--set held-out`)
+HELD_OUT = [pipe, bin_box, vase, lampshade]
 # the thinnest part of each shape, which sets its marching-cubes cell size
 THINNEST = {"finned_block": 0.005, "bracket": 0.01, "bowl": 0.02, "mug": 0.015,
-            "aircraft": 0.006, "folded_sheet": 0.01, "chair": 0.015, "tray": 0.005}
+            "aircraft": 0.006, "folded_sheet": 0.01, "chair": 0.015, "tray": 0.005,
+            "pipe": 0.012, "bin_box": 0.013, "vase": 0.013, "lampshade": 0.012}
 
 
 def shape_bounds(sdf, step=0.01, pad=0.02):
@@ -207,10 +244,12 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", required=True)
     ap.add_argument("--shapes", default="", help="comma-separated names; default: all")
+    ap.add_argument("--set", choices=("stress", "held-out"), default="stress",
+                    help="the stress set, or shapes held out of every choice made on it")
     args = ap.parse_args()
     os.makedirs(args.out, exist_ok=True)
     wanted = set(args.shapes.split(",")) if args.shapes else None
-    for sdf in SHAPES:
+    for sdf in SHAPES if args.set == "stress" else HELD_OUT:
         name = sdf.__name__
         if wanted and name not in wanted:
             continue

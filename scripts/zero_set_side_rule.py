@@ -38,8 +38,15 @@ a single surface's points, on it or about it under noise, fill. This is the rule
 (`--orient-zero-set-sides`) at `--spacing-neighbour 4 --tau 0.06 --min 0 --gap-neighbours 128
 --gap-share 0.1`.
 
-BENCHMARKS.md, "Away from the zero set on clean and low-noise walls" and "The gap about the
-zero set", has the figures.
+With `--region-kurtosis G` as well, the points the gap test turns are joined into connected
+regions along 10-nearest-neighbour edges, and a region is turned only where it holds at least
+50 points and their mean kurtosis of f over each one's K nearest is under G: a noisy wall's two
+sides put those values in two layers, a single noisy surface's scatter as the noise does.
+`lgsf` runs this on noisy clouds at `--gap-share 0.2 --region-kurtosis 2.65` (the rest as
+above).
+
+BENCHMARKS.md, "Away from the zero set on clean and low-noise walls", "The gap about the
+zero set" and "Noisy merged walls: two layers in the field's values", has the figures.
 """
 import argparse
 import json
@@ -54,6 +61,7 @@ from winding_sign_rules import FittedCloud  # noqa: E402
 
 NEIGHBOURS = 16
 REGION_MIN_POINTS = 5
+KURTOSIS_REGION_MIN_POINTS = 50
 
 
 class StoredField:
@@ -120,7 +128,25 @@ def gap_turns(f, candidates, gap, nb, share):
     return candidates & (on <= share) & (positive > 0.2) & (positive < 0.8)
 
 
-def measure(cloud, out, taus, mins, shares, largest_shares, spacing_neighbour=6, gaps=()):
+def kurtosis_regions(c, turn, f, nb, gate):
+    """The points of `turn` in connected regions (`c.components`) of at least
+    KURTOSIS_REGION_MIN_POINTS points whose mean kurtosis of `f` over each one's nearest points
+    (`nb`, one row each) is under `gate`."""
+    keep = np.zeros(len(turn), bool)
+    ids = np.flatnonzero(turn)
+    if ids.size == 0:
+        return keep
+    values = f[nb[ids]]
+    dev = values - values.mean(1, keepdims=True)
+    kurtosis = (dev ** 4).mean(1) / (dev ** 2).mean(1) ** 2
+    label = c.components(ids)
+    size = np.bincount(label)
+    mean = np.bincount(label, weights=kurtosis) / size
+    keep[ids] = ((size >= KURTOSIS_REGION_MIN_POINTS) & (mean < gate))[label]
+    return keep
+
+
+def measure(cloud, out, taus, mins, shares, largest_shares, spacing_neighbour=6, gaps=(), kurtosis_gates=(None,)):
     c = FittedCloud(cloud, out)
     p, gt, n = c.p, c.gt, c.n
     if np.mean(np.sum(n * gt, 1)) < 0:
@@ -151,9 +177,16 @@ def measure(cloud, out, taus, mins, shares, largest_shares, spacing_neighbour=6,
         candidates = disagree & (np.abs(f) >= tau)
         for least in mins:
             if gaps:
-                turns = [(f"{least}, gap {share} of {k} within {tau if gap is None else gap}",
-                          gap_turns(f, candidates & (count >= least), tau if gap is None else gap, gap_rows[k], share))
-                         for k, share, gap in gaps]
+                turns = []
+                for k, share, gap in gaps:
+                    width = tau if gap is None else gap
+                    turn = gap_turns(f, candidates & (count >= least), width, gap_rows[k], share)
+                    for gate in kurtosis_gates:
+                        label = f"{least}, gap {share} of {k} within {width}"
+                        if gate is None:
+                            turns.append((label, turn))
+                        else:
+                            turns.append((f"{label}, regions under kurtosis {gate}", kurtosis_regions(c, turn, f, gap_rows[k], gate)))
             elif shares:
                 turns = [(f"{least}, region {share} of at most {largest}",
                           region_turns(c, candidates, count >= max(least, 1), share, largest * len(p)))
@@ -179,6 +212,8 @@ def main():
     ap.add_argument("--gap-neighbours", default="128", help="with --gap-share: nearest points looked at, comma-separated")
     ap.add_argument("--gap", default="", help="with --gap-share: |f| in spacings under which a point is on the zero set "
                     "(default: tau), comma-separated")
+    ap.add_argument("--region-kurtosis", default="", help="with --gap-share: turn only regions whose mean kurtosis "
+                    "of f over the K nearest is under each of these, comma-separated")
     args = ap.parse_args()
     if args.spacing_neighbour >= 11:
         ap.error("--spacing-neighbour must be under 11 (the neighbours FittedCloud keeps)")
@@ -189,11 +224,14 @@ def main():
     gap_widths = [float(g) for g in args.gap.split(",") if g] or [None]
     gaps = [(int(k), float(q), g) for k in args.gap_neighbours.split(",") for q in args.gap_share.split(",") if q
             for g in gap_widths]
+    kurtosis_gates = [float(g) for g in args.region_kurtosis.split(",") if g] or [None]
+    if kurtosis_gates != [None] and not gaps:
+        ap.error("--region-kurtosis needs --gap-share")
     print("| cloud | field | tau | min | turned | of them right | inward before | inward after |")
     print("|---|---|---|---|---|---|---|---|")
     for pair in args.pairs:
         cloud, out = pair.split(":")
-        for tau, least, turned, right, before, after in measure(cloud, out, taus, mins, shares, largest_shares, args.spacing_neighbour, gaps):
+        for tau, least, turned, right, before, after in measure(cloud, out, taus, mins, shares, largest_shares, args.spacing_neighbour, gaps, kurtosis_gates):
             print(f"| {os.path.basename(cloud)} | {os.path.basename(out.rstrip('/'))} | {tau} | {least} | {turned} | "
                   f"{right * 100:.0f}% | {before * 100:.2f}% | {after * 100:.2f}% |", flush=True)
 

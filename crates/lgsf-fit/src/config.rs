@@ -11,7 +11,7 @@ const MAX_DENOISE_ROUNDS: usize = 10;
 const MAX_TIME_BUDGET_S: f64 = 30.0 * 86_400.0;
 
 /// The fields the noisy profile replaces, with their `noisy_*` counterparts.
-const NOISY_COUNTERPARTS: [(&str, &str); 19] = [
+const NOISY_COUNTERPARTS: [(&str, &str); 20] = [
     ("max_iter", "noisy_max_iter"),
     ("knn_k", "noisy_knn_k"),
     ("kappa", "noisy_kappa"),
@@ -27,6 +27,7 @@ const NOISY_COUNTERPARTS: [(&str, &str); 19] = [
     ("orient_weak_field", "noisy_orient_weak_field"),
     ("orient_zero_set_sides", "noisy_orient_zero_set_sides"),
     ("zero_set_side_gap_share", "noisy_zero_set_side_gap_share"),
+    ("zero_set_side_region_kurtosis", "noisy_zero_set_side_region_kurtosis"),
     ("local_fit", "noisy_local_fit"),
     ("jet_directions", "noisy_jet_directions"),
     ("eikonal_weight", "noisy_eikonal_weight"),
@@ -281,6 +282,8 @@ pub struct FitConfig {
     pub noisy_orient_zero_set_sides: bool,
     /// `zero_set_side_gap_share` for a noisy cloud.
     pub noisy_zero_set_side_gap_share: f64,
+    /// `zero_set_side_region_kurtosis` for a noisy cloud.
+    pub noisy_zero_set_side_region_kurtosis: Option<f64>,
     /// Refits on the denoised cloud after the first projection (at most 10).
     pub denoise_rounds: usize,
     /// Flip the normals whose sign the cloud's visibility contradicts: each point is looked
@@ -382,14 +385,19 @@ pub struct FitConfig {
     /// where it runs through a wall whose two sides it merged into one sheet: the point lies
     /// off the zero set and its nearest points lie off it on both sides, with a gap around it
     /// that a single surface's points, clean or noisy, fill (BENCHMARKS.md, "The gap about the
-    /// zero set"). Off for noisy clouds in every preset (`noisy_orient_zero_set_sides`), whose
-    /// points lie on both sides of their own surface: there it turns a single surface's points
-    /// too, and the winding ambiguity, which falls with such turns, cannot tell (BENCHMARKS.md,
-    /// "Noisy merged walls").
+    /// zero set"). A noisy cloud's points lie on both sides of their own surface, where the gap
+    /// alone would turn a single surface's points too: `default` turns them there only with
+    /// a wider gap and the region kurtosis gate (`noisy_zero_set_side_region_kurtosis`;
+    /// BENCHMARKS.md, "Noisy merged walls: two layers in the field's values").
     pub orient_zero_set_sides: bool,
     /// The zero-set side rule's gap: the largest share, in [0, 1], of a point's 128 nearest
     /// points that may lie on the zero set (within 0.06 spacings of it) for the rule to turn it.
     pub zero_set_side_gap_share: f64,
+    /// With a value, the zero-set side rule turns only connected regions (over 10 nearest
+    /// neighbours) of at least 50 of its candidates whose mean kurtosis of the field's values
+    /// over each point's 128 nearest is under it: a wall's two sides make those values
+    /// bimodal (under 3), a single noisy surface's scatter as the noise does (about 3).
+    pub zero_set_side_region_kurtosis: Option<f64>,
     /// Where the scanner stood, in the input's coordinates: every normal is turned to face
     /// it (`n . (viewpoint - p) >= 0`) instead of taking the visibility check's sign. For a
     /// single capture, an open surface whose sides the field alone cannot tell.
@@ -514,6 +522,8 @@ impl FitConfig {
             noisy_orient_zero_set_sides: false,
             zero_set_side_gap_share: 0.1,
             noisy_zero_set_side_gap_share: 0.1,
+            zero_set_side_region_kurtosis: None,
+            noisy_zero_set_side_region_kurtosis: None,
             viewpoint: None,
             orient_to_sensors: false,
             orientation_views: 64,
@@ -627,8 +637,13 @@ impl FitConfig {
                 weak_refit_share: Some(0.1),
                 // last, a clean or low-noise wall the field merged into one sheet has its two
                 // sides face away from it (BENCHMARKS.md, "The gap about the zero set"); `fast`'s
-                // fields lie further from their points
+                // fields lie further from their points. On a noisy cloud a region of such points
+                // is turned only where the field's values about it fall in two layers
+                // (BENCHMARKS.md, "Noisy merged walls: two layers in the field's values").
                 orient_zero_set_sides: true,
+                noisy_orient_zero_set_sides: true,
+                noisy_zero_set_side_gap_share: 0.2,
+                noisy_zero_set_side_region_kurtosis: Some(2.65),
                 ..small_batch.clone()
             },
             // 1,500 steps for every cloud from the learned initialization; on clean and
@@ -671,7 +686,7 @@ impl FitConfig {
     /// scales the preset's warm-up by the same factor. A field the noisy profile replaces
     /// (`max_iter`, `knn_k`, `kappa`, `theta_deg`, `denoise_rounds`, `orient_by_visibility`,
     /// `orientation_evidence`, `orientation_threshold`, `orient_globally`, `orient_stacked_layers`,
-    /// `orient_by_parity`, `orient_lone_points`, `orient_weak_field`, `orient_zero_set_sides`, `zero_set_side_gap_share`, `local_fit`, `jet_directions`), given without its `noisy_*` counterpart, sets both: an explicit
+    /// `orient_by_parity`, `orient_lone_points`, `orient_weak_field`, `orient_zero_set_sides`, `zero_set_side_gap_share`, `zero_set_side_region_kurtosis`, `local_fit`, `jet_directions`), given without its `noisy_*` counterpart, sets both: an explicit
     /// value is meant for every cloud.
     pub fn from_params(params: &serde_json::Value) -> Result<Self, ConfigError> {
         let obj = match params {
@@ -828,6 +843,9 @@ impl FitConfig {
         if [self.weak_refit_share, self.noisy_weak_refit_share].iter().flatten().any(|s| !(0.0..=1.0).contains(s)) {
             return fail("weak_refit_share and noisy_weak_refit_share must be in [0, 1]");
         }
+        if [self.zero_set_side_region_kurtosis, self.noisy_zero_set_side_region_kurtosis].iter().flatten().any(|k| !(k.is_finite() && *k > 1.0)) {
+            return fail("zero_set_side_region_kurtosis and noisy_zero_set_side_region_kurtosis must be finite and above 1 (the least kurtosis there is)");
+        }
         Ok(())
     }
 
@@ -861,6 +879,7 @@ impl FitConfig {
             orient_weak_field: self.noisy_orient_weak_field,
             orient_zero_set_sides: self.noisy_orient_zero_set_sides,
             zero_set_side_gap_share: self.noisy_zero_set_side_gap_share,
+            zero_set_side_region_kurtosis: self.noisy_zero_set_side_region_kurtosis,
             jet_directions: self.noisy_jet_directions,
             eikonal_weight: self.noisy_eikonal_weight,
             weak_refit_share: self.noisy_weak_refit_share,
@@ -956,6 +975,20 @@ mod tests {
         assert_eq!((c.eikonal_weight, c.adapted_to_noise(1.0).eikonal_weight), (0.1, 0.1), "given alone, for every cloud");
         let c = FitConfig::from_params(&serde_json::json!({"eikonal_weight": 0.1, "noisy_eikonal_weight": 0.0})).unwrap();
         assert_eq!((c.adapted_to_noise(0.0).eikonal_weight, c.adapted_to_noise(1.0).eikonal_weight), (0.1, 0.0));
+    }
+
+    #[test]
+    fn the_zero_set_side_region_gate_is_for_noisy_clouds_and_checked() {
+        let c = FitConfig::default();
+        assert_eq!((c.zero_set_side_region_kurtosis, c.adapted_to_noise(1.0).zero_set_side_region_kurtosis), (None, Some(2.65)));
+        let c = FitConfig::from_params(&serde_json::json!({"zero_set_side_region_kurtosis": 2.5})).unwrap();
+        assert_eq!((c.zero_set_side_region_kurtosis, c.adapted_to_noise(1.0).zero_set_side_region_kurtosis), (Some(2.5), Some(2.5)), "given alone, for every cloud");
+        let c = FitConfig::from_params(&serde_json::json!({"noisy_zero_set_side_region_kurtosis": null})).unwrap();
+        assert_eq!(c.adapted_to_noise(1.0).zero_set_side_region_kurtosis, None, "null lifts the gate");
+        for k in [1.0, 0.5, -3.0, f64::NAN, f64::INFINITY] {
+            assert!(FitConfig { zero_set_side_region_kurtosis: Some(k), ..FitConfig::default() }.validate().is_err(), "{k}");
+            assert!(FitConfig { noisy_zero_set_side_region_kurtosis: Some(k), ..FitConfig::default() }.validate().is_err(), "noisy {k}");
+        }
     }
 
     #[test]
@@ -1171,7 +1204,10 @@ mod tests {
             assert!(c.orient_lone_points && !noisy.orient_lone_points);
             assert!(c.orient_by_parity && !noisy.orient_by_parity, "a noisy cloud's discs do not lie on its surface");
             assert!(c.orient_weak_field && !noisy.orient_weak_field);
-            assert_eq!((c.orient_zero_set_sides, noisy.orient_zero_set_sides), (preset == Preset::Default, false), "`fast`'s fields lie further from their points");
+            assert_eq!((c.orient_zero_set_sides, noisy.orient_zero_set_sides), (preset == Preset::Default, preset == Preset::Default), "`fast`'s fields lie further from their points");
+            let gate = (preset == Preset::Default).then_some(2.65);
+            assert_eq!((c.zero_set_side_region_kurtosis, noisy.zero_set_side_region_kurtosis), (None, gate), "the gate for noisy clouds only");
+            assert_eq!(noisy.zero_set_side_gap_share, if preset == Preset::Default { 0.2 } else { 0.1 });
             assert_eq!(c.stacked_layer_field_share, if preset == Preset::Fast { 0.5 } else { 0.3 });
         }
         for share in [-0.1, 1.5, f64::NAN] {

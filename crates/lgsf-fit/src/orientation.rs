@@ -59,7 +59,10 @@
 //! After them, on a clean wall whose two sides the field merged into one sheet, the two sides
 //! lie on either side of its zero set, and each side's outward normal points away from it; a
 //! point that faces it is turned where its neighbours lie off the zero set on both sides with
-//! a gap between, which no single surface's points leave ([`zero_set_side_turns`]).
+//! a gap between, which no single surface's points leave ([`zero_set_side_turns`]). Under
+//! noise a single surface's points scatter about their zero set too; there a region of such
+//! points is turned only where the field's values about it fall in two layers, which a
+//! single surface's do not ([`bimodal_regions`]).
 
 use lgsf_geom::{splat_parity_votes, splat_visibility_votes, visibility_votes, LocalPlane, PointIndex, SplatParams, VisibilityParams, VisibilityVotes};
 use rayon::prelude::*;
@@ -213,6 +216,12 @@ const ZERO_SIDE_NEIGHBOURS: usize = 128;
 
 /// Range (both ends excluded) of the share of those on the positive side: the two sides there.
 const ZERO_SIDE_SHARE_RANGE: (f32, f32) = (0.2, 0.8);
+
+/// Nearest points whose links join the zero-set side rule's candidates into regions, and the
+/// fewest points of a region that its kurtosis gate ([`ZeroSetSideParams::region_kurtosis`])
+/// may turn: the mean of a few dozen points' kurtosis is too loose to tell two layers from one.
+const ZERO_SIDE_REGION_NEIGHBOURS: usize = 10;
+const ZERO_SIDE_REGION_MIN_POINTS: usize = 50;
 
 /// Pooled evidence at which the confidence is halfway between "no evidence" (0.5) and the
 /// share of agreeing evidence: about one view's worth for each pooled neighbour.
@@ -581,13 +590,23 @@ pub(crate) fn turn_weak_field_signs(points: &[[f32; 3]], normals: &mut [[f32; 3]
     turn_where(normals, confidence, &turns)
 }
 
-/// Turns the outward unit `normals` of `points` (`index` indexing them, `spacing` their median
-/// spacing) that face the zero set of the field, where it runs through a wall between two
-/// layers of points ([`zero_set_side_turns`]; `values` the field at the points, `directions`
-/// its gradient's there, either sign; `gap_share` the largest share of a point's nearest on
-/// the zero set), each point's `confidence` with its sign; returns how many were turned.
-pub(crate) fn turn_to_zero_set_sides(points: &[[f32; 3]], normals: &mut [[f32; 3]], index: &PointIndex, spacing: f32, field: (&[f32], &[[f32; 3]]), gap_share: f32, confidence: &mut [f32]) -> usize {
-    let turns = zero_set_side_turns(points, normals, index, spacing, field, gap_share);
+/// How the zero-set side rule ([`zero_set_side_turns`]) tells a merged wall.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct ZeroSetSideParams {
+    /// The largest share of a point's nearest points on the zero set.
+    pub gap_share: f32,
+    /// With a value, only regions of the candidates whose mean kurtosis of the field's values
+    /// over each point's nearest is under it are turned ([`bimodal_regions`]): for noisy clouds.
+    pub region_kurtosis: Option<f32>,
+}
+
+/// Turns the outward unit `normals` of `points` (`index` indexing them, `near` their
+/// neighbourhoods) that face the zero set of the field, where it runs through a wall between
+/// two layers of points ([`zero_set_side_turns`]; `values` the field at the points,
+/// `directions` its gradient's there, either sign), each point's `confidence` with its sign;
+/// returns how many were turned.
+pub(crate) fn turn_to_zero_set_sides(points: &[[f32; 3]], normals: &mut [[f32; 3]], index: &PointIndex, near: &Neighbourhoods, field: (&[f32], &[[f32; 3]]), params: ZeroSetSideParams, confidence: &mut [f32]) -> usize {
+    let turns = zero_set_side_turns(points, normals, index, near, field, params);
     turn_where(normals, confidence, &turns)
 }
 
@@ -769,29 +788,87 @@ fn weak_field_turns(points: &[[f32; 3]], normals: &[[f32; 3]], near: &Neighbourh
 /// set across a wall whose two sides it merged into one sheet. There the two sides lie on
 /// either side of the zero set and each side's outward normal points away from it:
 /// `sign(f) grad f` (`values`, `directions`), up to one sign for the whole cloud, taken from
-/// its agreement with `normals`. A normal that disagrees with it is turned where the point
-/// lies at least `ZERO_SIDE_MIN_OFFSET` spacings off the zero set and its
-/// `ZERO_SIDE_NEIGHBOURS` nearest show a wall: at most a share `gap_share` of them on the
-/// zero set and a share within `ZERO_SIDE_SHARE_RANGE` on its positive side. A single surface's
-/// points lie on its zero set, or about it under noise, which fills the gap (BENCHMARKS.md,
-/// "The gap about the zero set").
-fn zero_set_side_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, spacing: f32, (values, directions): (&[f32], &[[f32; 3]]), gap_share: f32) -> Vec<bool> {
+/// its agreement with `normals`. A normal that disagrees with it is a candidate where the point
+/// lies at least `ZERO_SIDE_MIN_OFFSET` spacings (`near`'s) off the zero set and its
+/// `ZERO_SIDE_NEIGHBOURS` nearest (`index`) show a wall: at most a share `params.gap_share` of
+/// them on the zero set and a share within `ZERO_SIDE_SHARE_RANGE` on its positive side. A
+/// single clean surface's points lie on its zero set, which fills the gap (BENCHMARKS.md, "The
+/// gap about the zero set"); a noisy one's scatter about it, and `params.region_kurtosis` then
+/// keeps only the candidates of regions whose values fall in two layers (BENCHMARKS.md, "Noisy
+/// merged walls").
+fn zero_set_side_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, near: &Neighbourhoods, (values, directions): (&[f32], &[[f32; 3]]), params: ZeroSetSideParams) -> Vec<bool> {
     let away: Vec<[f32; 3]> = values.iter().zip(directions).map(|(&f, d)| d.map(|v| if f < 0.0 { -v } else { v })).collect();
     let agreement: f64 = away.iter().zip(normals).map(|(a, n)| f64::from(dot(*a, *n))).sum();
     let sign = if agreement < 0.0 { -1.0 } else { 1.0 };
-    let least = ZERO_SIDE_MIN_OFFSET * spacing;
-    (0..points.len())
+    let least = ZERO_SIDE_MIN_OFFSET * near.spacing();
+    let judged: Vec<Option<f32>> = (0..points.len())
         .into_par_iter()
         .map(|i| {
             if values[i].abs() < least || sign * dot(away[i], normals[i]) >= 0.0 {
-                return false;
+                return None;
             }
             let nearest = index.nearest(points[i], ZERO_SIDE_NEIGHBOURS + 1);
-            let others = nearest.iter().map(|&(j, _)| j as usize).filter(|&j| j != i).take(ZERO_SIDE_NEIGHBOURS);
-            let (count, on, positive) = others.fold((0usize, 0usize, 0usize), |(c, o, p), j| (c + 1, o + usize::from(values[j].abs() < least), p + usize::from(values[j] > 0.0)));
-            let (count, share) = (count as f32, positive as f32 / count.max(1) as f32);
-            count > 0.0 && on as f32 <= gap_share * count && share > ZERO_SIDE_SHARE_RANGE.0 && share < ZERO_SIDE_SHARE_RANGE.1
+            let others: Vec<f32> = nearest.iter().map(|&(j, _)| j as usize).filter(|&j| j != i).take(ZERO_SIDE_NEIGHBOURS).map(|j| values[j]).collect();
+            let count = others.len() as f32;
+            let on = others.iter().filter(|f| f.abs() < least).count() as f32;
+            let share = others.iter().filter(|&&f| f > 0.0).count() as f32 / count.max(1.0);
+            let wall = count > 0.0 && on <= params.gap_share * count && share > ZERO_SIDE_SHARE_RANGE.0 && share < ZERO_SIDE_SHARE_RANGE.1;
+            wall.then(|| kurtosis(&others))
         })
+        .collect();
+    match params.region_kurtosis {
+        None => judged.iter().map(Option::is_some).collect(),
+        Some(gate) => bimodal_regions(&judged, near, gate),
+    }
+}
+
+/// The kurtosis of `values` (the fourth central moment over the squared variance: 3 for a
+/// normal distribution, 1 for two equal spikes); infinite where they do not vary.
+fn kurtosis(values: &[f32]) -> f32 {
+    let n = values.len() as f64;
+    let mean = values.iter().map(|&v| f64::from(v)).sum::<f64>() / n;
+    let (m2, m4) = values.iter().fold((0.0, 0.0), |(m2, m4), &v| {
+        let d2 = (f64::from(v) - mean).powi(2);
+        (m2 + d2 / n, m4 + d2 * d2 / n)
+    });
+    if m2 > 0.0 { (m4 / (m2 * m2)) as f32 } else { f32::INFINITY }
+}
+
+/// Which of the points with a kurtosis in `kurtosis` (the zero-set side rule's candidates; the
+/// others `None`) lie in a connected region, over the links to each one's
+/// `ZERO_SIDE_REGION_NEIGHBOURS` nearest (`near`), of at least `ZERO_SIDE_REGION_MIN_POINTS`
+/// candidates whose mean kurtosis is under `gate`. A wall's two sides make the field's values
+/// about a point bimodal (kurtosis under 3, down to 1); a single noisy surface's scatter about
+/// it as the noise does (about 3), and their regions' means stay near it.
+fn bimodal_regions(kurtosis: &[Option<f32>], near: &Neighbourhoods, gate: f32) -> Vec<bool> {
+    let mut parent: Vec<usize> = (0..kurtosis.len()).collect();
+    fn root(parent: &mut [usize], mut i: usize) -> usize {
+        while parent[i] != i {
+            parent[i] = parent[parent[i]];
+            i = parent[i];
+        }
+        i
+    }
+    for i in (0..kurtosis.len()).filter(|&i| kurtosis[i].is_some()) {
+        for j in near.of(i).take(ZERO_SIDE_REGION_NEIGHBOURS).filter(|&j| kurtosis[j].is_some()) {
+            let (a, b) = (root(&mut parent, i), root(&mut parent, j));
+            parent[a.max(b)] = a.min(b);
+        }
+    }
+    let mut regions = vec![(0usize, 0.0f64); kurtosis.len()];
+    let roots: Vec<Option<usize>> = (0..kurtosis.len()).map(|i| kurtosis[i].map(|_| root(&mut parent, i))).collect();
+    for (r, k) in roots.iter().zip(kurtosis) {
+        if let (Some(r), Some(k)) = (r, k) {
+            regions[*r].0 += 1;
+            regions[*r].1 += f64::from(*k);
+        }
+    }
+    roots
+        .iter()
+        .map(|r| r.is_some_and(|r| {
+            let (count, sum) = regions[r];
+            count >= ZERO_SIDE_REGION_MIN_POINTS && sum / (count as f64) < f64::from(gate)
+        }))
         .collect()
 }
 
@@ -990,11 +1067,16 @@ mod tests {
         zero_set_side_turned_at(points, normals, (values, directions), crate::FitConfig::default().zero_set_side_gap_share as f32, confidence)
     }
 
-    /// `turn_to_zero_set_sides` at gap share `gap_share`.
+    /// `turn_to_zero_set_sides` at gap share `gap_share`, without a region gate.
     fn zero_set_side_turned_at(points: &[[f32; 3]], normals: &mut [[f32; 3]], field: (&[f32], &[[f32; 3]]), gap_share: f32, confidence: &mut [f32]) -> usize {
+        zero_set_side_turned_with(points, normals, field, ZeroSetSideParams { gap_share, region_kurtosis: None }, confidence)
+    }
+
+    /// `turn_to_zero_set_sides` with `params`.
+    fn zero_set_side_turned_with(points: &[[f32; 3]], normals: &mut [[f32; 3]], field: (&[f32], &[[f32; 3]]), params: ZeroSetSideParams, confidence: &mut [f32]) -> usize {
         let index = PointIndex::new(points);
-        let spacing = Neighbourhoods::new(points, &index).spacing();
-        turn_to_zero_set_sides(points, normals, &index, spacing, field, gap_share, confidence)
+        let near = Neighbourhoods::new(points, &index);
+        turn_to_zero_set_sides(points, normals, &index, &near, field, params, confidence)
     }
 
     #[test]
@@ -1046,6 +1128,75 @@ mod tests {
         let before = normals.clone();
         assert_eq!(zero_set_side_turned(&points, &mut normals, &values, &directions, &mut confidence), 0);
         assert_eq!(normals, before);
+    }
+
+    #[test]
+    fn kurtosis_matches_closed_forms() {
+        // two equal spikes 1; three equal spikes at -1, 0, 1: (2/3) / (2/3)^2 = 1.5; a normal
+        // sample about 3; no spread: infinite
+        assert!((kurtosis(&[-1.0, 1.0, -1.0, 1.0]) - 1.0).abs() < 1e-6);
+        assert!((kurtosis(&[-1.0, 0.0, 1.0]) - 1.5).abs() < 1e-6);
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let sample: Vec<f32> = (0..200_000).map(|_| Normal::new(2.0f32, 0.5).unwrap().sample(&mut rng)).collect();
+        assert!((kurtosis(&sample) - 3.0).abs() < 0.05, "{}", kurtosis(&sample));
+        assert_eq!(kurtosis(&[0.3; 8]), f32::INFINITY);
+    }
+
+    /// A noisy plate: two 40 x 40 grids a spacing apart (`side` points a row) 1.1 spacings
+    /// apart under noise of `noise` spacings across, the field's zero set through its middle
+    /// (f = z - 0.0055) and every normal facing +z, so the lower side faces the zero set.
+    fn noisy_merged_wall(side: usize, noise: f32, seed: u64) -> (Vec<[f32; 3]>, Vec<f32>) {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let jitter = Normal::new(0.0f32, 0.01 * noise).unwrap();
+        let points: Vec<[f32; 3]> = [0.0f32, 0.011]
+            .iter()
+            .flat_map(|&z| (0..side * side).map(move |k| [0.01 * (k % side) as f32, 0.01 * (k / side) as f32, z]))
+            .map(|p| [p[0], p[1], p[2] + jitter.sample(&mut rng)])
+            .collect();
+        let values = points.iter().map(|p| p[2] - 0.0055).collect();
+        (points, values)
+    }
+
+    #[test]
+    fn under_noise_only_regions_whose_field_values_fall_in_two_layers_are_turned() {
+        let gated = |gate: f32| ZeroSetSideParams { gap_share: 0.2, region_kurtosis: Some(gate) };
+        // a merged wall under noise of a fifth of a spacing: the values about its lower side are
+        // bimodal (kurtosis near 1.3), and the lower side is turned
+        let (points, values) = noisy_merged_wall(40, 0.2, 7);
+        let directions = vec![[0.0f32, 0.0, 1.0]; points.len()];
+        let normals = directions.clone();
+        let confidence = vec![0.8f32; points.len()];
+        let mut turned_normals = normals.clone();
+        let turned = zero_set_side_turned_with(&points, &mut turned_normals, (&values, &directions), gated(2.65), &mut confidence.clone());
+        assert!(turned > 1400, "{turned} of the lower side's 1600 turned");
+        assert!(turned_normals.iter().zip(&points).all(|(n, p)| n[2] > 0.0 || p[2] < 0.0055), "only points below the zero set turned");
+        // a gate no mixture can pass turns nothing, nor does a wall too small for a region
+        assert_eq!(zero_set_side_turned_with(&points, &mut normals.clone(), (&values, &directions), gated(1.0), &mut confidence.clone()), 0);
+        let (small, small_values) = noisy_merged_wall(6, 0.2, 7);
+        let small_directions = vec![[0.0f32, 0.0, 1.0]; small.len()];
+        let mut small_normals = small_directions.clone();
+        let mut small_confidence = vec![0.8f32; small.len()];
+        assert!(zero_set_side_turned_at(&small, &mut small_normals.clone(), (&small_values, &small_directions), 0.2, &mut small_confidence.clone()) > 0, "the small wall's candidates");
+        assert_eq!(zero_set_side_turned_with(&small, &mut small_normals, (&small_values, &small_directions), gated(2.65), &mut small_confidence), 0, "36 points a side: too few");
+        // one plane under the same noise, its zero set through it: at a gap share of 0.5 the
+        // gap alone turns the points below it; their field values scatter as the noise does
+        // (kurtosis near 3), and the gate spares them
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let jitter = Normal::new(0.0f32, 0.002).unwrap();
+        let plane: Vec<[f32; 3]> = (0..1600).map(|k| [0.01 * (k % 40) as f32, 0.01 * (k / 40) as f32, jitter.sample(&mut rng)]).collect();
+        let plane_values: Vec<f32> = plane.iter().map(|p| p[2]).collect();
+        let plane_directions = vec![[0.0f32, 0.0, 1.0]; plane.len()];
+        let plane_confidence = vec![0.8f32; plane.len()];
+        let loose = ZeroSetSideParams { gap_share: 0.5, region_kurtosis: None };
+        assert!(zero_set_side_turned_with(&plane, &mut plane_directions.clone(), (&plane_values, &plane_directions), loose, &mut plane_confidence.clone()) > 400);
+        let gate = ZeroSetSideParams { region_kurtosis: Some(2.65), ..loose };
+        assert_eq!(zero_set_side_turned_with(&plane, &mut plane_directions.clone(), (&plane_values, &plane_directions), gate, &mut plane_confidence.clone()), 0);
     }
 
     #[test]

@@ -5,7 +5,7 @@ use crate::convergence::{ConvergenceParams, ConvergenceWatch, StopReason, Traini
 use crate::inference::{aggregate_normals, project_points, sample_field, Aggregation, FieldSample, EVAL_CHUNK};
 use crate::local_directions::{blend_jets, take_jets, take_resolved_planes, BlendCounts, BlendParams, LocalFitParams};
 use crate::network::{Mlp, Workspace};
-use crate::orientation::{check_orientation, face_viewpoints, turn_by_parity, turn_lone_signs, turn_stacked_layers, turn_to_zero_set_sides, turn_weak_field_signs, FieldCrossings, Neighbourhoods, OrientationCheck, OrientationParams, PointContext};
+use crate::orientation::{check_orientation, face_viewpoints, turn_by_parity, turn_lone_signs, turn_stacked_layers, turn_to_zero_set_sides, turn_weak_field_signs, FieldCrossings, Neighbourhoods, OrientationCheck, OrientationParams, PointContext, ZeroSetSideParams};
 use crate::train::{Schedule, Trainer, TrainingSet};
 use crate::{CancelToken, FitConfig, Init, FitError, FitOutput, FitSummary, LossTerms, OrientationSource, Progress, ProgressFn, SignEvidence, Stage, StoredField, Task, TrainingRound};
 use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, adaptive_jets, find_outliers, local_planes, cloud_noise_ratio, noise_neighbours, winding_ambiguity, GridSpec, Normalization, OutlierRule, PointIndex, QuerySampling, WindingParams};
@@ -599,7 +599,8 @@ fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], field: &FieldSampl
     let zero_set_side_turns = match &near {
         Some(near) if config.orient_zero_set_sides => {
             let directions: Vec<[f32; 3]> = field.nbar.iter().map(|d| d.map(|v| v as f32)).collect();
-            turn_to_zero_set_sides(points, &mut normals, &index, near.spacing(), (f, &directions), config.zero_set_side_gap_share as f32, &mut check.confidence)
+            let params = ZeroSetSideParams { gap_share: config.zero_set_side_gap_share as f32, region_kurtosis: config.zero_set_side_region_kurtosis.map(|k| k as f32) };
+            turn_to_zero_set_sides(points, &mut normals, &index, near, (f, &directions), params, &mut check.confidence)
         }
         _ => 0,
     };
