@@ -491,7 +491,8 @@ fn median_spacing(points: &[[f32; 3]], index: &PointIndex) -> f32 {
 
 /// Each point's nearest points, its disc radius and the median spacing, found once for the
 /// final sign rules ([`turn_stacked_layers`], [`turn_by_parity`], [`turn_lone_signs`],
-/// [`turn_weak_field_signs`]), which all look at the same neighbourhoods.
+/// [`turn_weak_field_signs`], [`turn_to_zero_set_sides`]), which all look at the same
+/// neighbourhoods.
 #[derive(Debug)]
 pub(crate) struct Neighbourhoods {
     /// Points per row.
