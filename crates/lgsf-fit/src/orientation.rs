@@ -416,6 +416,24 @@ fn pooled_over_sheets(sheet: &[u32], votes: &VisibilityVotes) -> Vec<(f32, f32)>
         .collect()
 }
 
+/// The root of `i` in the union-find forest `parent`, halving the path on the way.
+fn root(parent: &mut [u32], mut i: u32) -> u32 {
+    while parent[i as usize] != i {
+        let up = parent[parent[i as usize] as usize];
+        parent[i as usize] = up;
+        i = up;
+    }
+    i
+}
+
+/// Joins the trees of `i` and `j` in `parent`, under the smaller root.
+fn join(parent: &mut [u32], i: u32, j: u32) {
+    let (a, b) = (root(parent, i), root(parent, j));
+    if a != b {
+        parent[a.max(b) as usize] = a.min(b);
+    }
+}
+
 /// Labels every point with its sheet (0, 1, ...): two of the `SHEET_NEIGHBOURS` nearest
 /// points share a sheet when their normals agree (dot product above `SHEET_MIN_COSINE`) and
 /// each lies within `SHEET_MAX_OFFSET` spacings of the other's tangent plane; sheets are the
@@ -433,14 +451,6 @@ fn sheets(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, spacing
     let neighbours = index.nearest_batch(points, k);
     let max_offset = SHEET_MAX_OFFSET * spacing;
     let mut parent: Vec<u32> = (0..n as u32).collect();
-    fn root(parent: &mut [u32], mut i: u32) -> u32 {
-        while parent[i as usize] != i {
-            let up = parent[parent[i as usize] as usize];
-            parent[i as usize] = up;
-            i = up;
-        }
-        i
-    }
     for i in (0..n).filter(|&i| joins[i]) {
         for &j in &neighbours[i * k..(i + 1) * k] {
             let j = j as usize;
@@ -451,10 +461,7 @@ fn sheets(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointIndex, spacing
             if dot(d, normals[i]).abs() >= max_offset || dot(d, normals[j]).abs() >= max_offset {
                 continue;
             }
-            let (a, b) = (root(&mut parent, i as u32), root(&mut parent, j as u32));
-            if a != b {
-                parent[a.max(b) as usize] = a.min(b);
-            }
+            join(&mut parent, i as u32, j as u32);
         }
     }
     // compact labels in order of each sheet's first point
@@ -814,7 +821,8 @@ fn zero_set_side_turns(points: &[[f32; 3]], normals: &[[f32; 3]], index: &PointI
             let on = others.iter().filter(|f| f.abs() < least).count() as f32;
             let share = others.iter().filter(|&&f| f > 0.0).count() as f32 / count.max(1.0);
             let wall = count > 0.0 && on <= params.gap_share * count && share > ZERO_SIDE_SHARE_RANGE.0 && share < ZERO_SIDE_SHARE_RANGE.1;
-            wall.then(|| kurtosis(&others))
+            // the kurtosis only where a region gate will read it
+            wall.then(|| params.region_kurtosis.map_or(0.0, |_| kurtosis(&others)))
         })
         .collect();
     match params.region_kurtosis {
@@ -842,22 +850,14 @@ fn kurtosis(values: &[f32]) -> f32 {
 /// about a point bimodal (kurtosis under 3, down to 1); a single noisy surface's scatter about
 /// it as the noise does (about 3), and their regions' means stay near it.
 fn bimodal_regions(kurtosis: &[Option<f32>], near: &Neighbourhoods, gate: f32) -> Vec<bool> {
-    let mut parent: Vec<usize> = (0..kurtosis.len()).collect();
-    fn root(parent: &mut [usize], mut i: usize) -> usize {
-        while parent[i] != i {
-            parent[i] = parent[parent[i]];
-            i = parent[i];
-        }
-        i
-    }
+    let mut parent: Vec<u32> = (0..kurtosis.len() as u32).collect();
     for i in (0..kurtosis.len()).filter(|&i| kurtosis[i].is_some()) {
         for j in near.of(i).take(ZERO_SIDE_REGION_NEIGHBOURS).filter(|&j| kurtosis[j].is_some()) {
-            let (a, b) = (root(&mut parent, i), root(&mut parent, j));
-            parent[a.max(b)] = a.min(b);
+            join(&mut parent, i as u32, j as u32);
         }
     }
     let mut regions = vec![(0usize, 0.0f64); kurtosis.len()];
-    let roots: Vec<Option<usize>> = (0..kurtosis.len()).map(|i| kurtosis[i].map(|_| root(&mut parent, i))).collect();
+    let roots: Vec<Option<usize>> = (0..kurtosis.len()).map(|i| kurtosis[i].map(|_| root(&mut parent, i as u32) as usize)).collect();
     for (r, k) in roots.iter().zip(kurtosis) {
         if let (Some(r), Some(k)) = (r, k) {
             regions[*r].0 += 1;
