@@ -20,9 +20,10 @@ a share of the shape's own bounding-box diagonal, which is what reads against th
 levels (0.12%, 0.6%, 1.2% of the diagonal): 0.5% to 1.9% for the thinnest parts, up to 6%
 for the thickest fin.
 
-`--set held-out` writes four other thin shells instead (a pipe, an open bin, a vase and a
-lampshade on legs, walls 1.2%-1.8% of the diagonal): shapes no rule or preset was chosen on,
-for checking a choice made on the stress set.
+`--set held-out` writes other shapes instead, which no rule or preset was chosen on, for
+checking a choice made on the stress set: four thin shells (a pipe, an open bin, a vase and a
+lampshade on legs, walls 1.2%-1.8% of the diagonal) and a heat sink whose eight fins,
+0.6%-1.0% of the diagonal thick, are thinner than a 20K-point sample's spacing.
 """
 import argparse
 import os
@@ -187,13 +188,22 @@ def lampshade(p):
     return union(inter(shell, band), *legs)
 
 
+def heat_sink(p):
+    """A 5% base plate carrying eight fins 0.4%-0.7% thick, 6% apart: plates thinner than
+    the spacing of a 20K-point sample, each beside the next."""
+    base = box(p, (-0.27, -0.05, -0.20), (0.27, 0.0, 0.20))
+    fins = [box(p, (x - t / 2, 0.0, -0.18), (x + t / 2, 0.20, 0.18))
+            for x, t in zip(np.linspace(-0.21, 0.21, 8), (0.004, 0.005, 0.006, 0.007) * 2)]
+    return union(base, *fins)
+
+
 SHAPES = [finned_block, bracket, bowl, mug, aircraft, folded_sheet, chair, tray]
 # shapes no rule or preset was chosen on, for held-out checks (`--set held-out`)
-HELD_OUT = [pipe, bin_box, vase, lampshade]
+HELD_OUT = [pipe, bin_box, vase, lampshade, heat_sink]
 # the thinnest part of each shape, which sets its marching-cubes cell size
 THINNEST = {"finned_block": 0.005, "bracket": 0.01, "bowl": 0.02, "mug": 0.015,
             "aircraft": 0.006, "folded_sheet": 0.01, "chair": 0.015, "tray": 0.005,
-            "pipe": 0.012, "bin_box": 0.013, "vase": 0.013, "lampshade": 0.012}
+            "pipe": 0.012, "bin_box": 0.013, "vase": 0.013, "lampshade": 0.012, "heat_sink": 0.004}
 
 
 def shape_bounds(sdf, step=0.01, pad=0.02):

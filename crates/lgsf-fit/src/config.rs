@@ -295,6 +295,12 @@ pub struct FitConfig {
     pub orient_by_visibility: bool,
     /// How the visibility check takes and pools its votes: `neighbours`, `sheets` or `sides`.
     pub orientation_evidence: SignEvidence,
+    /// Where the check looks at discs (`orientation_evidence` `sheets`), a point facing away
+    /// from a view more than 0.35 spacings behind a disc that faces it gets no vote from that
+    /// view: it is the far side of a wall thinner than the depth tolerance, and would vote
+    /// against its own right sign (BENCHMARKS.md, "The far side of walls thinner than the
+    /// depth tolerance"). On in `default`; off in `fast`, whose fields it did not help.
+    pub drop_far_side_votes: bool,
     /// Take the direction of a local plane fit instead of the field's where the local surface
     /// is resolved: the `local_fit_neighbours` nearest points lie on a plane (surface
     /// variation below `local_fit_max_variation`) and the field's direction differs from the
@@ -497,6 +503,7 @@ impl FitConfig {
             denoise_rounds: 0,
             orient_by_visibility: false,
             orientation_evidence: SignEvidence::Neighbours,
+            drop_far_side_votes: false,
             local_fit: false,
             jet_directions: false,
             noisy_jet_directions: false,
@@ -623,6 +630,9 @@ impl FitConfig {
             // point's plane through 10 points (30 at 100K) is weighed with the two
             // (BENCHMARKS.md, "A third candidate: the local plane").
             Preset::Default => Self {
+                // the far side of a wall thinner than the discs' depth tolerance keeps its
+                // sign (BENCHMARKS.md, "The far side of walls thinner than the depth tolerance")
+                drop_far_side_votes: true,
                 max_iter: 35_000,
                 warm_up: 3_500,
                 knn_k: 4,
@@ -1188,6 +1198,14 @@ mod tests {
         assert!(FitConfig::from_params(&serde_json::json!({"orientation_views": 4})).is_err());
         assert!(FitConfig::from_params(&serde_json::json!({"orientation_threshold": 1.5})).is_err());
         assert!(FitConfig::from_params(&serde_json::json!({"orientation_threshold": -0.1})).is_err());
+    }
+
+    #[test]
+    fn far_side_votes_are_dropped_in_default_only() {
+        let on = |preset| FitConfig::preset(preset).drop_far_side_votes;
+        assert!(on(Preset::Default) && !on(Preset::Fast) && !on(Preset::Paper));
+        assert!(FitConfig::from_params(&serde_json::json!({"preset": "fast", "drop_far_side_votes": true})).unwrap().drop_far_side_votes);
+        assert!(FitConfig::from_params(&serde_json::json!({"drop_far_side_votes": 1})).is_err(), "a flag is a boolean");
     }
 
     #[test]

@@ -238,6 +238,9 @@ pub(crate) struct OrientationParams {
     pub global_sign: bool,
     /// Flip a normal when its pooled evidence ratio is below `-threshold` (`None`: only rate).
     pub flip_threshold: Option<f64>,
+    /// With sheets evidence, the far side of a wall thinner than the discs' depth tolerance
+    /// gets no vote from the views that see its near side ([`SplatParams::far_side_min_gap`]).
+    pub drop_far_side_votes: bool,
 }
 
 /// The result of the check.
@@ -287,7 +290,9 @@ pub(crate) fn check_orientation(points: &[[f32; 3]], normals: &mut [[f32; 3]], i
                     (own.0.as_slice(), own.1)
                 }
             };
-            (splat_visibility_votes(points, normals, radii, spacing, &SplatParams { views: params.views, ..SplatParams::default() }), spacing)
+            let splat = SplatParams { views: params.views, ..SplatParams::default() };
+            let splat = if params.drop_far_side_votes { splat } else { SplatParams { far_side_min_gap: f32::INFINITY, ..splat } };
+            (splat_visibility_votes(points, normals, radii, spacing, &splat), spacing)
         }
     };
     // the votes are odd in the normals: a cloud that points inward as a whole is turned
@@ -962,7 +967,7 @@ mod tests {
         (normals.iter().map(|d| d.map(|c| 0.4 * c)).collect(), normals)
     }
 
-    const FLIP: OrientationParams = OrientationParams { views: 64, evidence: SignEvidence::Neighbours, global_sign: true, flip_threshold: Some(0.3) };
+    const FLIP: OrientationParams = OrientationParams { views: 64, evidence: SignEvidence::Neighbours, global_sign: true, flip_threshold: Some(0.3), drop_far_side_votes: true };
     const RATE: OrientationParams = OrientationParams { global_sign: false, flip_threshold: None, ..FLIP };
 
     #[test]

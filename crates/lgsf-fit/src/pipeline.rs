@@ -539,6 +539,7 @@ fn oriented_outward(points: &[[f32; 3]], inward: &[[f32; 3]], field: &FieldSampl
         evidence: config.orientation_evidence,
         global_sign: config.orient_globally,
         flip_threshold: config.orient_by_visibility.then_some(config.orientation_threshold),
+        drop_far_side_votes: config.drop_far_side_votes,
     };
     // the final sign rules run where the visibility check flips (not where the signs faced
     // known viewpoints), on one set of neighbourhoods, which the check's sheets share

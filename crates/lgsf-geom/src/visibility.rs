@@ -123,11 +123,17 @@ pub struct SplatParams {
     /// Least `|n . d|` a disc's depth slope is computed with: a disc seen edge-on is drawn
     /// as if tilted this far towards the view, which bounds its slope.
     pub min_facing: f32,
+    /// Least gap, in units of the point spacing, behind a front disc that faces the view at
+    /// which a point facing away gets no visibility vote: it is the far side of a wall thinner
+    /// than the depth tolerance, signed as such a side should be, not a wrong sign on the
+    /// front's surface (whose points lie on the front). Infinite: every point votes. Read by
+    /// the visibility votes only ([`splat_parity_votes`] counts layers instead).
+    pub far_side_min_gap: f32,
 }
 
 impl Default for SplatParams {
     fn default() -> Self {
-        Self { views: 64, pixel: 1.0, depth_tolerance: 0.5, min_facing: 0.25 }
+        Self { views: 64, pixel: 1.0, depth_tolerance: 0.5, min_facing: 0.25, far_side_min_gap: 0.35 }
     }
 }
 
@@ -138,7 +144,9 @@ impl Default for SplatParams {
 /// as one seen face on, so the depth tolerance can be a fraction of the spacing: a clean
 /// cloud's thin wall, two or three spacings thick, hides its far side from every view. The
 /// radii must cover the holes between neighbours (e.g. 1.5 times each point's distance to its
-/// 4th neighbour) or the far side shows through. Views are summed in view order (the same
+/// 4th neighbour) or the far side shows through. A wall thinner than the tolerance shows its
+/// far side through the near one: a point that faces away from the view more than
+/// `far_side_min_gap` behind a front disc facing it gets no vote. Views are summed in view order (the same
 /// result for any thread count). Panics if the slices differ in length.
 pub fn splat_visibility_votes(points: &[[f32; 3]], normals: &[[f32; 3]], radii: &[f32], spacing: f32, params: &SplatParams) -> VisibilityVotes {
     let n = points.len();
@@ -146,7 +154,8 @@ pub fn splat_visibility_votes(points: &[[f32; 3]], normals: &[[f32; 3]], radii: 
     let Some((pixel, tolerance)) = buffer_scale(params.pixel, params.depth_tolerance, spacing) else {
         return VisibilityVotes::unseen(n);
     };
-    summed_votes(normals, params.views, VIEWS_AT_ONCE, |d| DiscImage::new(points, normals, radii, d, pixel, params.min_facing).front_weights(points, tolerance))
+    let far_side_gap = params.far_side_min_gap * spacing;
+    summed_votes(normals, params.views, VIEWS_AT_ONCE, |d| DiscImage::new(points, normals, radii, d, pixel, params.min_facing).front_weights(points, tolerance, far_side_gap))
 }
 
 /// The parity votes of `points` drawn as discs (as in [`splat_visibility_votes`]): seen from
@@ -315,18 +324,31 @@ impl<'a> DiscImage<'a> {
     }
 
     /// Weight `exp(-(gap / tolerance)^2)` of every point, its gap measured to the front disc
-    /// at the centre of its own pixel.
-    fn front_weights(&self, points: &[[f32; 3]], tolerance: f32) -> Vec<f32> {
-        let mut front = vec![f32::NEG_INFINITY; self.image.width * self.image.height];
+    /// at the centre of its own pixel; 0 for a point facing away from the view more than
+    /// `far_side_gap` behind a front disc that faces it (by `MERGED_MIN_FACING` both).
+    fn front_weights(&self, points: &[[f32; 3]], tolerance: f32, far_side_gap: f32) -> Vec<f32> {
+        let pixels = self.image.width * self.image.height;
+        let mut front = vec![f32::NEG_INFINITY; pixels];
+        let mut front_disc = vec![0u32; pixels];
         for i in 0..points.len() {
-            self.cover(points, i, |k, depth| front[k] = front[k].max(depth));
+            self.cover(points, i, |k, depth| {
+                if depth > front[k] {
+                    front[k] = depth;
+                    front_disc[k] = i as u32;
+                }
+            });
         }
         (0..points.len())
             .map(|i| {
                 // the point's own disc is drawn at its pixel's centre only when it covers it
                 let (k, depth) = self.own_depth(points, i);
-                let gap = (front[k] - depth).max(0.0) / tolerance;
-                (-gap * gap).exp()
+                let gap = (front[k] - depth).max(0.0);
+                let far_side = gap > far_side_gap && self.discs[i].facing < -MERGED_MIN_FACING && self.discs[front_disc[k] as usize].facing > MERGED_MIN_FACING;
+                if far_side {
+                    0.0
+                } else {
+                    (-(gap / tolerance).powi(2)).exp()
+                }
             })
             .collect()
     }
@@ -571,6 +593,47 @@ mod tests {
         assert!(mean(&discs) < -0.95, "the wrong bottom normals are called wrong ({})", mean(&discs));
         for i in (0..points.len()).filter(|&i| i % 2 == 0 && inner(i)) {
             assert!(discs.ratio(i) > 0.95, "top point {i}: {}", discs.ratio(i));
+        }
+    }
+
+    #[test]
+    fn the_far_side_of_a_wall_thinner_than_the_tolerance_does_not_vote_against_itself() {
+        // a plate 0.6 spacings thick with its right normals, 0.05 above a wider plate 1.5
+        // spacings thick that hides its bottom from below (a fin beside the next): seen from
+        // above, the bottom lies 0.6 spacings behind the top, facing away, and no view sees it
+        // from its own side
+        let (thin, _) = plate(0.006);
+        let (wide, _) = plate(0.015);
+        let mut points = thin.clone();
+        points.extend(wide.iter().map(|p| [1.5 * p[0], 1.5 * p[1], p[2] - 0.05]));
+        let normals: Vec<[f32; 3]> = (0..points.len()).map(|i| if i % 2 == 0 { [0.0, 0.0, 1.0] } else { [0.0, 0.0, -1.0] }).collect();
+        let radii = vec![0.015; points.len()];
+        let bottom: Vec<usize> = (0..thin.len()).filter(|&i| i % 2 == 1 && points[i][0].abs() < 0.25 && points[i][1].abs() < 0.25).collect();
+        let mean = |params: &SplatParams| {
+            let votes = splat_visibility_votes(&points, &normals, &radii, 0.01, params);
+            let n = bottom.len() as f32;
+            (bottom.iter().map(|&i| votes.vote[i]).sum::<f32>() / n, bottom.iter().map(|&i| votes.weight[i]).sum::<f32>() / n)
+        };
+        // (vote, weight) per bottom point, on average
+        let kept = mean(&SplatParams::default());
+        let every_point_votes = mean(&SplatParams { far_side_min_gap: f32::INFINITY, ..SplatParams::default() });
+        assert!(kept.0 > -0.01, "the views from above leave the bottom's sign alone: {kept:?}");
+        assert!(every_point_votes.0 < -1.0, "without the rule they call it wrong: {every_point_votes:?}");
+    }
+
+    #[test]
+    fn wrong_signs_on_the_front_surface_keep_their_votes() {
+        // a sphere whose points scatter 0.1 spacings about it, every tenth normal turned
+        // inward: those lie on the front of the views that see them and keep their votes
+        let (sphere_points, outward) = sphere(4000, 0.4);
+        let spacing = 0.4 * (4.0 * std::f32::consts::PI / 4000.0).sqrt();
+        let points: Vec<[f32; 3]> = sphere_points.iter().enumerate().map(|(i, p)| p.map(|c| c * (1.0 + 0.1 * spacing / 0.4 * ((i * 7919 % 13) as f32 / 6.0 - 1.0)))).collect();
+        let normals: Vec<[f32; 3]> = outward.iter().enumerate().map(|(i, n)| if i % 10 == 0 { n.map(|c| -c) } else { *n }).collect();
+        let radii = vec![1.5 * spacing; points.len()];
+        let votes = splat_visibility_votes(&points, &normals, &radii, spacing, &SplatParams::default());
+        for i in 0..points.len() {
+            let expected = if i % 10 == 0 { -1.0 } else { 1.0 };
+            assert!(votes.ratio(i) * expected > 0.9 && votes.weight[i] > 4.0, "point {i}: ratio {} weight {}", votes.ratio(i), votes.weight[i]);
         }
     }
 
