@@ -188,6 +188,10 @@ pub struct FitConfig {
     /// The |grad f| below which a point of the first field is weak, and the eikonal term's
     /// floor in the second fit, in (0, 1].
     pub weak_refit_floor: f32,
+    /// The query spread (`query_scale`) of the second fit of `weak_refit_share`; `None` keeps
+    /// the first fit's. Wider queries hold |grad f| up between a thin wall's two sides
+    /// (BENCHMARKS.md, "Wider queries for a field that flattened").
+    pub weak_refit_query_scale: Option<f64>,
     /// Differentiate L_d through n_p, the field's normal at each query's nearest raw point
     /// (one more backward pass per step); false holds n_p constant within each step.
     pub near_normal_gradient: bool,
@@ -469,6 +473,7 @@ impl FitConfig {
             weak_refit_weight: 0.5,
             // weak as the weak-field sign rule counts it
             weak_refit_floor: crate::orientation::WEAK_FIELD_GRADIENT,
+            weak_refit_query_scale: None,
             near_normal_gradient: false,
             rho: 60.0,
             learning_rate: 1e-3,
@@ -783,11 +788,11 @@ impl FitConfig {
         if !(self.learning_rate > 0.0 && self.learning_rate < 1.0) {
             return fail("learning_rate must be in (0, 1)");
         }
-        let scale_ok = self.query_scale > 0.0 && self.query_scale.is_finite();
+        let scale_ok = [Some(self.query_scale), self.weak_refit_query_scale].into_iter().flatten().all(|s| s > 0.0 && s.is_finite());
         let angle_ok = |deg: f64| deg > 0.0 && deg < 180.0;
         let theta_ok = angle_ok(self.theta_deg);
         if !scale_ok || !theta_ok {
-            return fail("query_scale must be positive and theta_deg in (0, 180)");
+            return fail("query_scale and weak_refit_query_scale must be positive and theta_deg in (0, 180)");
         }
         if self.mesh_resolution < 8 || self.mesh_resolution > 1024 {
             return fail("mesh_resolution must be in 8..=1024");
@@ -899,10 +904,16 @@ impl FitConfig {
 
     /// The configuration of the second fit `weak_refit_share` asks for after a first field
     /// with `weak_share` of its points weak: the eikonal term on at `weak_refit_weight` with
-    /// floor `weak_refit_floor`; `None` when no second fit is due.
+    /// floor `weak_refit_floor`, the queries spread by `weak_refit_query_scale`; `None` when
+    /// no second fit is due.
     pub fn weak_refit(&self, weak_share: f64) -> Option<Self> {
         let due = self.time_budget_s.is_none() && self.weak_refit_share.is_some_and(|share| weak_share > share);
-        due.then(|| Self { eikonal_weight: self.weak_refit_weight, eikonal_floor: self.weak_refit_floor, ..self.clone() })
+        due.then(|| Self {
+            eikonal_weight: self.weak_refit_weight,
+            eikonal_floor: self.weak_refit_floor,
+            query_scale: self.weak_refit_query_scale.unwrap_or(self.query_scale),
+            ..self.clone()
+        })
     }
 
     /// The network shape this configuration asks for.
@@ -1021,7 +1032,9 @@ mod tests {
         assert_eq!((refit.eikonal_weight, refit.eikonal_floor), (0.5, 0.3));
         assert_eq!(FitConfig { eikonal_weight: 0.0, eikonal_floor: 1.0, ..refit }, c, "nothing else changes");
         let c = FitConfig::from_params(&serde_json::json!({"weak_refit_share": 0.0, "weak_refit_weight": 0.2, "weak_refit_floor": 0.5})).unwrap();
-        assert_eq!(c.weak_refit(0.01).map(|r| (r.eikonal_weight, r.eikonal_floor)), Some((0.2, 0.5)));
+        assert_eq!(c.weak_refit(0.01).map(|r| (r.eikonal_weight, r.eikonal_floor, r.query_scale)), Some((0.2, 0.5, c.query_scale)));
+        let wider = FitConfig::from_params(&serde_json::json!({"weak_refit_share": 0.0, "weak_refit_query_scale": 0.5})).unwrap();
+        assert_eq!((wider.query_scale, wider.weak_refit(0.01).map(|r| r.query_scale)), (0.3, Some(0.5)), "the second fit's spread, the first's kept");
         assert!(c.weak_refit(0.0).is_none(), "share 0 refits a field with any weak point, not one with none");
         let budgeted = FitConfig::from_params(&serde_json::json!({"weak_refit_share": 0.1, "time_budget_s": 60.0})).unwrap();
         assert!(budgeted.weak_refit(1.0).is_none(), "a budget is planned for one field");
@@ -1031,7 +1044,8 @@ mod tests {
         let c = FitConfig::from_params(&serde_json::json!({"weak_refit_share": 0.1, "noisy_weak_refit_share": null})).unwrap();
         assert_eq!((c.adapted_to_noise(0.0).weak_refit_share, c.adapted_to_noise(1.0).weak_refit_share), (Some(0.1), None));
         for bad in [serde_json::json!({"weak_refit_share": 1.5}), serde_json::json!({"noisy_weak_refit_share": -0.1}), serde_json::json!({"weak_refit_floor": 0.0}),
-            serde_json::json!({"weak_refit_floor": 1.5}), serde_json::json!({"weak_refit_weight": -1.0})]
+            serde_json::json!({"weak_refit_floor": 1.5}), serde_json::json!({"weak_refit_weight": -1.0}), serde_json::json!({"weak_refit_query_scale": 0.0}),
+            serde_json::json!({"weak_refit_query_scale": -0.5})]
         {
             assert!(FitConfig::from_params(&bad).is_err(), "{bad}");
         }

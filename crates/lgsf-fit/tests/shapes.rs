@@ -285,10 +285,11 @@ fn same_seed_and_threads_give_identical_output() {
 }
 
 /// A first field weak over more than `weak_refit_share` of the cloud is fitted again from the
-/// same start with the eikonal term on, the second fit being the fit with the term on from
-/// the start; of the two fields the one whose signs agree better with one closed surface (the
-/// lower winding ambiguity) gives the outputs, both rounds are
-/// counted, and at the share itself there is no second fit.
+/// same start with the eikonal term on (and its own query spread where
+/// `weak_refit_query_scale` says), the second fit being the fit with them from the start; of
+/// the two fields the one whose signs agree better with one closed surface (the lower winding
+/// ambiguity) gives the outputs, both rounds are counted, and at the share itself there is no
+/// second fit.
 #[test]
 fn a_weak_field_is_fitted_again_with_the_eikonal_term() {
     // a thin shell: after 100 steps about half its points have |grad f| under 1 (none under 0.5)
@@ -320,6 +321,15 @@ fn a_weak_field_is_fitted_again_with_the_eikonal_term() {
         assert_eq!(refit.summary.config.eikonal_weight, eikonal_weight);
         assert_eq!(refit.summary.winding_ambiguity, if kept { with_term.summary.winding_ambiguity } else { plain.summary.winding_ambiguity });
     }
+    // a second fit with its own query spread (and no term) is the fit with that spread from
+    // the start
+    let wider = fit(&cloud, &FitConfig { weak_refit_share: Some(share / 2.0), weak_refit_weight: 0.0, weak_refit_query_scale: Some(0.6), ..c.clone() }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    let from_start = fit(&cloud, &FitConfig { query_scale: 0.6, ..c.clone() }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    assert_ne!(from_start.normals, plain.normals);
+    let kept = from_start.summary.winding_ambiguity.unwrap() < plain.summary.winding_ambiguity.unwrap();
+    assert_eq!((wider.summary.weak_refit, wider.summary.weak_refit_kept), (true, kept));
+    let (normals, query_scale) = if kept { (&from_start.normals, 0.6) } else { (&plain.normals, c.query_scale) };
+    assert_eq!((&wider.normals, wider.summary.config.query_scale), (normals, query_scale));
 }
 
 #[test]
