@@ -189,8 +189,9 @@ pub struct FitConfig {
     /// floor in the second fit, in (0, 1].
     pub weak_refit_floor: f32,
     /// The query spread (`query_scale`) of the second fit of `weak_refit_share`; `None` keeps
-    /// the first fit's. Wider queries hold |grad f| up between a thin wall's two sides
-    /// (BENCHMARKS.md, "Wider queries for a field that flattened").
+    /// the first fit's. Wider queries (0.5) rescued the fields of some walls one or two
+    /// spacings thick, and not those of fins under a spacing or of fields flat over the whole
+    /// shape (BENCHMARKS.md, "Wider queries for a field that flattened").
     pub weak_refit_query_scale: Option<f64>,
     /// Differentiate L_d through n_p, the field's normal at each query's nearest raw point
     /// (one more backward pass per step); false holds n_p constant within each step.
