@@ -260,8 +260,10 @@ paths:
         out from where it is strong), zero_set_side_turns (normals turned last to face away
         from the zero set where the field merged a wall's two sides into one sheet), weak_share (the share of points where the first
         field's |grad f| is under weak_refit_floor), weak_refit (whether that share called
-        for a second fit with the eikonal term), weak_refit_kept (whether that second field,
-        its signs agreeing better with one closed surface, gave the outputs),
+        for refits: weak_refits), weak_refit_kept (whether a refit's field, its signs
+        agreeing better with one closed surface, gave the outputs), kept_refit (which refit
+        did: eikonal, wider or wider_eikonal; null for the first field), fields_fitted (each
+        field fitted, the first then every refit: refit, weak_share, winding_ambiguity),
         winding_ambiguity (mean distance of the oriented cloud's winding number from the
         nearer of 0 and 1 at probes away from the points; null without such probes),
         steps_run

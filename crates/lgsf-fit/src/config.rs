@@ -76,6 +76,27 @@ pub enum Init {
     Meta,
 }
 
+/// A refit of a field that came out weak (`FitConfig::weak_refits`), from the first fit's start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WeakRefit {
+    /// The eikonal term on (`weak_refit_weight`, floor `weak_refit_floor`): for a field flat
+    /// over much of the shape.
+    Eikonal,
+    /// The queries spread wider (`weak_refit_query_scale`), no eikonal term: for a field weak
+    /// between a wall's two close sides.
+    Wider,
+    /// Both.
+    WiderEikonal,
+}
+
+impl WeakRefit {
+    /// Whether the refit fits with the eikonal term on.
+    pub fn has_term(self) -> bool {
+        matches!(self, Self::Eikonal | Self::WiderEikonal)
+    }
+}
+
 /// Named hyperparameter sets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -173,26 +194,32 @@ pub struct FitConfig {
     /// The lower end of the eikonal term's band, in (0, 1]: 1 holds |grad f| at 1, as for a
     /// signed distance; lower only keeps the field from flattening.
     pub eikonal_floor: f32,
-    /// Fit a cloud a second time, from the same start with the eikonal term on
-    /// (`weak_refit_weight`, floor `weak_refit_floor`), when more than this share of its points
-    /// came out of the first field with |grad f| below `weak_refit_floor` (a field that
-    /// flattened; BENCHMARKS.md, "A second fit for a field that flattened"); the second field
-    /// replaces the first where its oriented normals' signs agree better with one closed
-    /// surface (a lower `winding_ambiguity`). `None` never refits, nor does a fit with a
-    /// `time_budget_s`.
+    /// Fit a cloud again (`weak_refits`), each fit from the same start, when more than this
+    /// share of its points came out of the first field with |grad f| below `weak_refit_floor`
+    /// (a field that flattened; BENCHMARKS.md, "A second fit for a field that flattened"); of
+    /// all the fields fitted, the one whose oriented normals' signs agree best with one closed
+    /// surface (the lowest `winding_ambiguity`) gives the outputs. `None` never refits, nor
+    /// does a fit with a `time_budget_s`.
     pub weak_refit_share: Option<f64>,
     /// `weak_refit_share` for a noisy cloud.
     pub noisy_weak_refit_share: Option<f64>,
-    /// The eikonal term's weight in the second fit of `weak_refit_share`.
+    /// The fits `weak_refit_share` asks for, in order: each runs while every field fitted so
+    /// far without the eikonal term (the first, and the `Wider` refits) came out more than
+    /// `weak_refit_share` weak, so a wider field that holds ends them. A field fitted with the
+    /// term does not: the term holds its slope up, and its weak share did not tell a good field
+    /// from a bad one (BENCHMARKS.md, "Three refits for a weak field").
+    pub weak_refits: Vec<WeakRefit>,
+    /// The eikonal term's weight in the refits that have it (`WeakRefit::Eikonal`,
+    /// `WeakRefit::WiderEikonal`).
     pub weak_refit_weight: f32,
-    /// The |grad f| below which a point of the first field is weak, and the eikonal term's
-    /// floor in the second fit, in (0, 1].
+    /// The |grad f| below which a point of a field is weak, and the eikonal term's floor in
+    /// the refits that have it, in (0, 1].
     pub weak_refit_floor: f32,
-    /// The query spread (`query_scale`) of the second fit of `weak_refit_share`; `None` keeps
-    /// the first fit's. Wider queries (0.5) rescued the fields of some walls one or two
-    /// spacings thick, and not those of fins under a spacing or of fields flat over the whole
-    /// shape (BENCHMARKS.md, "Wider queries for a field that flattened").
-    pub weak_refit_query_scale: Option<f64>,
+    /// The query spread (`query_scale`) of the wider refits (`WeakRefit::Wider`,
+    /// `WeakRefit::WiderEikonal`). Wider queries (0.5) rescued the fields of some walls one or
+    /// two spacings thick, and not those of fins under a spacing or of fields flat over the
+    /// whole shape (BENCHMARKS.md, "Wider queries for a field that flattened").
+    pub weak_refit_query_scale: f64,
     /// Differentiate L_d through n_p, the field's normal at each query's nearest raw point
     /// (one more backward pass per step); false holds n_p constant within each step.
     pub near_normal_gradient: bool,
@@ -471,10 +498,11 @@ impl FitConfig {
             eikonal_floor: 1.0,
             weak_refit_share: None,
             noisy_weak_refit_share: None,
+            weak_refits: vec![WeakRefit::Eikonal],
             weak_refit_weight: 0.5,
             // weak as the weak-field sign rule counts it
             weak_refit_floor: crate::orientation::WEAK_FIELD_GRADIENT,
-            weak_refit_query_scale: None,
+            weak_refit_query_scale: 0.5,
             near_normal_gradient: false,
             rho: 60.0,
             learning_rate: 1e-3,
@@ -789,7 +817,7 @@ impl FitConfig {
         if !(self.learning_rate > 0.0 && self.learning_rate < 1.0) {
             return fail("learning_rate must be in (0, 1)");
         }
-        let scale_ok = [Some(self.query_scale), self.weak_refit_query_scale].into_iter().flatten().all(|s| s > 0.0 && s.is_finite());
+        let scale_ok = [self.query_scale, self.weak_refit_query_scale].into_iter().all(|s| s > 0.0 && s.is_finite());
         let angle_ok = |deg: f64| deg > 0.0 && deg < 180.0;
         let theta_ok = angle_ok(self.theta_deg);
         if !scale_ok || !theta_ok {
@@ -859,6 +887,9 @@ impl FitConfig {
         if [self.weak_refit_share, self.noisy_weak_refit_share].iter().flatten().any(|s| !(0.0..=1.0).contains(s)) {
             return fail("weak_refit_share and noisy_weak_refit_share must be in [0, 1]");
         }
+        if self.weak_refits.iter().enumerate().any(|(i, r)| self.weak_refits[..i].contains(r)) {
+            return fail("weak_refits must not name a refit twice (it would fit the same field again)");
+        }
         if [self.zero_set_side_region_kurtosis, self.noisy_zero_set_side_region_kurtosis].iter().flatten().any(|k| !(k.is_finite() && *k > 1.0)) {
             return fail("zero_set_side_region_kurtosis and noisy_zero_set_side_region_kurtosis must be finite and above 1 (the least kurtosis there is)");
         }
@@ -903,18 +934,23 @@ impl FitConfig {
         }
     }
 
-    /// The configuration of the second fit `weak_refit_share` asks for after a first field
-    /// with `weak_share` of its points weak: the eikonal term on at `weak_refit_weight` with
-    /// floor `weak_refit_floor`, the queries spread by `weak_refit_query_scale`; `None` when
-    /// no second fit is due.
-    pub fn weak_refit(&self, weak_share: f64) -> Option<Self> {
-        let due = self.time_budget_s.is_none() && self.weak_refit_share.is_some_and(|share| weak_share > share);
-        due.then(|| Self {
-            eikonal_weight: self.weak_refit_weight,
-            eikonal_floor: self.weak_refit_floor,
-            query_scale: self.weak_refit_query_scale.unwrap_or(self.query_scale),
+    /// Whether a field with `weak_share` of its points weak is to be fitted again
+    /// (`weak_refit_share`, `weak_refits`).
+    pub fn refits_after(&self, weak_share: f64) -> bool {
+        self.time_budget_s.is_none() && self.weak_refit_share.is_some_and(|share| weak_share > share)
+    }
+
+    /// The configuration of the refit `refit`: the eikonal term on at `weak_refit_weight` with
+    /// floor `weak_refit_floor` where it has the term, the queries spread by
+    /// `weak_refit_query_scale` where it is wider.
+    pub fn weak_refit(&self, refit: WeakRefit) -> Self {
+        let (eikonal, wider) = (refit.has_term(), refit != WeakRefit::Eikonal);
+        Self {
+            eikonal_weight: if eikonal { self.weak_refit_weight } else { self.eikonal_weight },
+            eikonal_floor: if eikonal { self.weak_refit_floor } else { self.eikonal_floor },
+            query_scale: if wider { self.weak_refit_query_scale } else { self.query_scale },
             ..self.clone()
-        })
+        }
     }
 
     /// The network shape this configuration asks for.
@@ -1026,30 +1062,45 @@ mod tests {
     }
 
     #[test]
-    fn a_field_is_fitted_again_with_the_eikonal_term_only_above_its_weak_share() {
+    fn a_field_is_fitted_again_only_above_its_weak_share() {
         let c = FitConfig::from_params(&serde_json::json!({"weak_refit_share": 0.1})).unwrap();
-        assert!(c.weak_refit(0.1).is_none(), "at the share itself: no second fit");
-        let refit = c.weak_refit(0.11).expect("above it: a second fit");
-        assert_eq!((refit.eikonal_weight, refit.eikonal_floor), (0.5, 0.3));
-        assert_eq!(FitConfig { eikonal_weight: 0.0, eikonal_floor: 1.0, ..refit }, c, "nothing else changes");
-        let c = FitConfig::from_params(&serde_json::json!({"weak_refit_share": 0.0, "weak_refit_weight": 0.2, "weak_refit_floor": 0.5})).unwrap();
-        assert_eq!(c.weak_refit(0.01).map(|r| (r.eikonal_weight, r.eikonal_floor, r.query_scale)), Some((0.2, 0.5, c.query_scale)));
-        let wider = FitConfig::from_params(&serde_json::json!({"weak_refit_share": 0.0, "weak_refit_query_scale": 0.5})).unwrap();
-        assert_eq!((wider.query_scale, wider.weak_refit(0.01).map(|r| r.query_scale)), (0.3, Some(0.5)), "the second fit's spread, the first's kept");
-        assert!(c.weak_refit(0.0).is_none(), "share 0 refits a field with any weak point, not one with none");
+        assert!(!c.refits_after(0.1), "at the share itself: no refit");
+        assert!(c.refits_after(0.11), "above it: a refit");
+        assert_eq!(c.weak_refits, [WeakRefit::Eikonal], "today's one refit unless named");
+        assert!(FitConfig::from_params(&serde_json::json!({"weak_refit_share": 0.0})).unwrap().refits_after(0.01));
+        assert!(!FitConfig::from_params(&serde_json::json!({"weak_refit_share": 0.0})).unwrap().refits_after(0.0), "share 0 refits a field with any weak point, not one with none");
         let budgeted = FitConfig::from_params(&serde_json::json!({"weak_refit_share": 0.1, "time_budget_s": 60.0})).unwrap();
-        assert!(budgeted.weak_refit(1.0).is_none(), "a budget is planned for one field");
+        assert!(!budgeted.refits_after(1.0), "a budget is planned for one field");
         let off = FitConfig::from_params(&serde_json::json!({"weak_refit_share": null})).unwrap();
-        assert!(off.weak_refit(1.0).is_none());
+        assert!(!off.refits_after(1.0));
+        let c = FitConfig::from_params(&serde_json::json!({"weak_refit_share": 0.0})).unwrap();
         assert_eq!(c.adapted_to_noise(1.0).weak_refit_share, Some(0.0), "given alone, for every cloud");
         let c = FitConfig::from_params(&serde_json::json!({"weak_refit_share": 0.1, "noisy_weak_refit_share": null})).unwrap();
         assert_eq!((c.adapted_to_noise(0.0).weak_refit_share, c.adapted_to_noise(1.0).weak_refit_share), (Some(0.1), None));
         for bad in [serde_json::json!({"weak_refit_share": 1.5}), serde_json::json!({"noisy_weak_refit_share": -0.1}), serde_json::json!({"weak_refit_floor": 0.0}),
             serde_json::json!({"weak_refit_floor": 1.5}), serde_json::json!({"weak_refit_weight": -1.0}), serde_json::json!({"weak_refit_query_scale": 0.0}),
-            serde_json::json!({"weak_refit_query_scale": -0.5})]
+            serde_json::json!({"weak_refit_query_scale": -0.5}), serde_json::json!({"weak_refits": ["wider", "eikonal", "wider"]}),
+            serde_json::json!({"weak_refits": ["narrower"]})]
         {
             assert!(FitConfig::from_params(&bad).is_err(), "{bad}");
         }
+    }
+
+    #[test]
+    fn each_refit_changes_the_term_or_the_spread_it_names_and_nothing_else() {
+        let c = FitConfig::from_params(&serde_json::json!({"weak_refit_share": 0.1, "weak_refit_weight": 0.2, "weak_refit_floor": 0.4, "weak_refit_query_scale": 0.6,
+            "weak_refits": ["wider", "wider_eikonal", "eikonal"]}))
+        .unwrap();
+        assert_eq!((c.query_scale, c.eikonal_weight, c.eikonal_floor), (0.3, 0.0, 1.0), "the first fit as the preset's");
+        let changed = |r: WeakRefit| {
+            let refit = c.weak_refit(r);
+            let (q, w, f) = (refit.query_scale, refit.eikonal_weight, refit.eikonal_floor);
+            assert_eq!(FitConfig { query_scale: c.query_scale, eikonal_weight: c.eikonal_weight, eikonal_floor: c.eikonal_floor, ..refit }, c, "{r:?}: nothing else changes");
+            (q, w, f)
+        };
+        assert_eq!(changed(WeakRefit::Eikonal), (0.3, 0.2, 0.4));
+        assert_eq!(changed(WeakRefit::Wider), (0.6, 0.0, 1.0));
+        assert_eq!(changed(WeakRefit::WiderEikonal), (0.6, 0.2, 0.4));
     }
 
     #[test]

@@ -24,7 +24,7 @@ pub mod train;
 mod reference_tests;
 mod stored_field;
 
-pub use config::{ConfigError, FitConfig, Init, Preset, SignEvidence, Task};
+pub use config::{ConfigError, FitConfig, Init, Preset, SignEvidence, Task, WeakRefit};
 pub use convergence::{ProbeChange, StopReason};
 pub use meta::{learned_init_to_bytes, meta_train, resume_from, shipped_init, MetaParams, MetaState, MetaStepReport, MetaTask};
 pub use stored_field::{field_from_bytes, field_to_bytes, read_field, FieldError, StoredField, FIELD_FILE, FIELD_FORMAT, FIELD_VERSION, LEARNED_INIT_KIND};
@@ -142,31 +142,45 @@ pub struct FitSummary {
     /// Share of the points (outliers left out) where the first field's |grad f| is below
     /// `FitConfig::weak_refit_floor`.
     pub weak_share: f64,
-    /// Whether that share called for a second fit with the eikonal term
-    /// (`FitConfig::weak_refit_share`).
+    /// Whether that share called for refits (`FitConfig::weak_refit_share`).
     pub weak_refit: bool,
-    /// Whether the second fit's field was kept and gave the outputs: its oriented normals'
-    /// `winding_ambiguity` came out below the first field's.
+    /// Whether a refit's field was kept and gave the outputs: its oriented normals'
+    /// `winding_ambiguity` came out below every other field's.
     pub weak_refit_kept: bool,
+    /// Which refit gave the outputs (`FitConfig::weak_refits`); `None` when the first field did.
+    pub kept_refit: Option<WeakRefit>,
+    /// Every field fitted, the first then each refit in order, with what chose among them.
+    pub fields_fitted: Vec<FieldFitted>,
     /// How far the oriented cloud's winding number falls from a clear inside or outside, at
     /// probes away from the points (mean distance from the nearer of 0 and 1): near 0 where
     /// the signs agree with one closed surface, higher where regions face the wrong way; above
     /// 0 for an open surface even when right (`lgsf_geom::winding_ambiguity`). `None` when no
     /// probe lies clear of the points.
     pub winding_ambiguity: Option<f64>,
-    /// Training steps run, all rounds together (the field, its second fit, every denoising refit).
+    /// Training steps run, all rounds together (the field, its refits, every denoising refit).
     pub steps_run: usize,
     /// Why the training of the field the outputs came from ended.
     pub stop_reason: StopReason,
-    /// Each round of training: the field, its second fit (`weak_refit`), then every denoising refit.
+    /// Each round of training: the field, its refits (`weak_refit`), then every denoising refit.
     pub rounds: Vec<TrainingRound>,
-    /// The configuration used (after the noisy profile, if applied; with the eikonal term of
-    /// the second fit when `weak_refit_kept`).
+    /// The configuration used (after the noisy profile, if applied; with the changes of
+    /// the kept refit when `weak_refit_kept`).
     pub config: FitConfig,
     /// Seconds per stage, in order.
     pub stage_seconds: Vec<(Stage, f64)>,
     /// Loss terms averaged over the last steps of the final round.
     pub final_loss: LossTerms,
+}
+
+/// One field a fit made of a cloud (`FitSummary::fields_fitted`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FieldFitted {
+    /// The refit that made it; `None` for the first field.
+    pub refit: Option<WeakRefit>,
+    /// Share of the points where its |grad f| is below `FitConfig::weak_refit_floor`.
+    pub weak_share: f64,
+    /// `winding_ambiguity` of its oriented normals.
+    pub winding_ambiguity: Option<f64>,
 }
 
 /// What gave a fit's normals their signs (`summary.json`'s `orientation_source`).

@@ -7,7 +7,7 @@ use crate::local_directions::{blend_jets, take_jets, take_resolved_planes, Blend
 use crate::network::{Mlp, Workspace};
 use crate::orientation::{check_orientation, face_viewpoints, turn_by_parity, turn_lone_signs, turn_stacked_layers, turn_to_zero_set_sides, turn_weak_field_signs, FieldCrossings, Neighbourhoods, OrientationCheck, OrientationParams, PointContext, ZeroSetSideParams};
 use crate::train::{Schedule, Trainer, TrainingSet};
-use crate::{CancelToken, FitConfig, Init, FitError, FitOutput, FitSummary, LossTerms, OrientationSource, Progress, ProgressFn, SignEvidence, Stage, StoredField, Task, TrainingRound};
+use crate::{CancelToken, FitConfig, Init, FieldFitted, FitError, FitOutput, FitSummary, LossTerms, OrientationSource, Progress, ProgressFn, SignEvidence, Stage, StoredField, Task, TrainingRound, WeakRefit};
 use lgsf_geom::{bounding_box, build_query_set, extract_isosurface, adaptive_jets, find_outliers, local_planes, cloud_noise_ratio, noise_neighbours, winding_ambiguity, GridSpec, Normalization, OutlierRule, PointIndex, QuerySampling, WindingParams};
 use lgsf_io::{PointCloud, TriangleMesh};
 use rand::seq::index::sample;
@@ -116,8 +116,8 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
         of_all.iter().zip(&outliers).filter(|(_, &o)| o == want_outliers).map(|(v, _)| *v).collect()
     };
     let inlier_views = viewpoints.as_ref().map(|v| split(v, false));
-    // a second fit (`weak_refit_share`) starts again from here, so that it is the fit it
-    // would have been with the eikonal term on from the start
+    // each refit (`weak_refits`) starts again from here, so that it is the fit it would have
+    // been with its changes from the start
     let fresh_rng = rng.clone();
     let input = FitInput::new(&unit, config, &mut stages, &mut rng)?;
     // measured on the points the field is fitted to, so at the spacing the fit sees
@@ -132,28 +132,30 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
         Ok(Candidate::of(field, config, &unit, inlier_views.as_deref()))
     })?;
     let weak_share = share_below(&first.own.gradient_norm, config.weak_refit_floor);
-    let (chosen, weak_refit_kept) = match config.weak_refit(weak_share) {
-        Some(refit) => {
-            rng = fresh_rng;
-            let input = FitInput::new(&unit, &refit, &mut stages, &mut rng)?;
-            let field = fit_field(input, &refit, init, training_rounds, &mut stages, cancel, &mut rng)?;
-            training.push(field.round.clone());
-            let second = stages.run(Stage::Inference, |_| Ok(Candidate::of(field, &refit, &unit, inlier_views.as_deref())))?;
-            // the term can leave a field's signs worse (BENCHMARKS.md, "Which of the two
-            // fields to keep"): the second is kept where its signs agree better with one
-            // closed surface
-            if keeps_second(first.winding_ambiguity, second.winding_ambiguity) {
-                (second, true)
-            } else {
-                (first, false)
-            }
+    let mut fields_fitted = vec![FieldFitted { refit: None, weak_share, winding_ambiguity: first.winding_ambiguity }];
+    let (mut chosen, mut kept_refit) = (first, None);
+    for &refit in &config.weak_refits {
+        // a field with the eikonal term does not say whether the field held (`weak_refits`)
+        if fields_fitted.iter().any(|f| !f.refit.is_some_and(WeakRefit::has_term) && !config.refits_after(f.weak_share)) {
+            break;
         }
-        None => (first, false),
-    };
+        let refit_config = config.weak_refit(refit);
+        rng = fresh_rng.clone();
+        let input = FitInput::new(&unit, &refit_config, &mut stages, &mut rng)?;
+        let field = fit_field(input, &refit_config, init, training_rounds, &mut stages, cancel, &mut rng)?;
+        training.push(field.round.clone());
+        let candidate = stages.run(Stage::Inference, |_| Ok(Candidate::of(field, &refit_config, &unit, inlier_views.as_deref())))?;
+        fields_fitted.push(FieldFitted { refit: Some(refit), weak_share: share_below(&candidate.own.gradient_norm, config.weak_refit_floor), winding_ambiguity: candidate.winding_ambiguity });
+        // a refit can leave a field's signs worse (BENCHMARKS.md, "Which of the two fields to
+        // keep"): it is kept where its signs agree better with one closed surface
+        if keeps_second(chosen.winding_ambiguity, candidate.winding_ambiguity) {
+            (chosen, kept_refit) = (candidate, Some(refit));
+        }
+    }
     stages.report(Stage::Inference, 1, 1, None);
     let Candidate { config, field, own, inward, oriented, winding_ambiguity } = chosen;
     let config = &config;
-    let weak_refit = training.len() > 1;
+    let weak_refit = fields_fitted.len() > 1;
     let query_points = field.query_set_size;
     let fit_points = field.points.len();
     let final_loss = field.final_loss;
@@ -242,7 +244,9 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
             zero_set_side_turns,
             weak_share,
             weak_refit,
-            weak_refit_kept,
+            weak_refit_kept: kept_refit.is_some(),
+            kept_refit,
+            fields_fitted,
             winding_ambiguity,
             mean_confidence,
             steps_run: training.iter().map(|r| r.steps_run).sum(),

@@ -1,7 +1,7 @@
 //! Short real fits on shapes with analytic normals, sampled and noised here: orientation,
 //! accuracy, denoising, mesh topology, determinism.
 
-use lgsf_fit::{field_from_bytes, field_to_bytes, fit, fit_from, CancelToken, FitConfig, FitError, Preset, Progress, Stage, StopReason, Task};
+use lgsf_fit::{field_from_bytes, field_to_bytes, fit, fit_from, CancelToken, FieldFitted, FitConfig, FitError, FitOutput, Preset, Progress, Stage, StopReason, Task, WeakRefit};
 use lgsf_geom::{normal_errors, topology};
 use lgsf_io::PointCloud;
 use rand::{Rng, SeedableRng};
@@ -285,8 +285,7 @@ fn same_seed_and_threads_give_identical_output() {
 }
 
 /// A first field weak over more than `weak_refit_share` of the cloud is fitted again from the
-/// same start with the eikonal term on (and its own query spread where
-/// `weak_refit_query_scale` says), the second fit being the fit with them from the start; of
+/// same start with the eikonal term on, the second fit being the fit with it from the start; of
 /// the two fields the one whose signs agree better with one closed surface (the lower winding
 /// ambiguity) gives the outputs, both rounds are counted, and at the share itself there is no
 /// second fit.
@@ -321,15 +320,43 @@ fn a_weak_field_is_fitted_again_with_the_eikonal_term() {
         assert_eq!(refit.summary.config.eikonal_weight, eikonal_weight);
         assert_eq!(refit.summary.winding_ambiguity, if kept { with_term.summary.winding_ambiguity } else { plain.summary.winding_ambiguity });
     }
-    // a second fit with its own query spread (and no term) is the fit with that spread from
-    // the start
-    let wider = fit(&cloud, &FitConfig { weak_refit_share: Some(share / 2.0), weak_refit_weight: 0.0, weak_refit_query_scale: Some(0.6), ..c.clone() }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
-    let from_start = fit(&cloud, &FitConfig { query_scale: 0.6, ..c.clone() }, &|_: &Progress| {}, &CancelToken::new()).unwrap();
-    assert_ne!(from_start.normals, plain.normals);
-    let kept = from_start.summary.winding_ambiguity.unwrap() < plain.summary.winding_ambiguity.unwrap();
-    assert_eq!((wider.summary.weak_refit, wider.summary.weak_refit_kept), (true, kept));
-    let (normals, query_scale) = if kept { (&from_start.normals, 0.6) } else { (&plain.normals, c.query_scale) };
-    assert_eq!((&wider.normals, wider.summary.config.query_scale), (normals, query_scale));
+}
+
+/// Refits run in the order `weak_refits` names them while every field fitted without the
+/// eikonal term is weak (a wider field at or under `weak_refit_share` ends them, a field with
+/// the term does not), each the fit with its changes from the start; of every field fitted
+/// the least ambiguous gives the outputs, the earlier on a tie, and the summary lists each
+/// field with its weak share and ambiguity.
+#[test]
+fn refits_run_in_order_while_the_fields_without_the_term_are_weak_and_the_least_ambiguous_is_kept() {
+    let (cloud, _) = bowl(2000, 5);
+    // after 100 steps 54% of its points have |grad f| under 1; the refits' spread (here
+    // narrower than the first fit's 0.15) and the term's weight are chosen so that each
+    // refit's field has fewer (45% and 51%)
+    let c = FitConfig { weak_refit_floor: 1.0, weak_refit_weight: 20.0, weak_refit_query_scale: 0.05, ..config(&[Task::Normals], 100) };
+    let alone = |c: FitConfig| fit(&cloud, &c, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    let plain = alone(c.clone());
+    let term = alone(FitConfig { eikonal_weight: 20.0, eikonal_floor: 1.0, ..c.clone() });
+    let wider = alone(FitConfig { query_scale: 0.05, ..c.clone() });
+    let [plain_share, term_share, wider_share] = [&plain, &term, &wider].map(|f| f.summary.weak_share);
+    assert!(wider.normals != plain.normals && wider.normals != term.normals && term.normals != plain.normals);
+    assert!(wider_share > 0.0 && wider_share < plain_share && term_share > 0.0 && term_share < plain_share, "{plain_share} {term_share} {wider_share}");
+    let (w, e) = (WeakRefit::Wider, WeakRefit::Eikonal);
+    let ambiguity = |out: &FitOutput| out.summary.winding_ambiguity.expect("probes clear of the points");
+    // the wider field holds: no more refits; below its share: the next; and the term field
+    // holding does not end them
+    for (share, order, ran) in [((wider_share + plain_share) / 2.0, [w, e], vec![(None, &plain), (Some(w), &wider)]),
+        (wider_share.min(term_share) / 2.0, [w, e], vec![(None, &plain), (Some(w), &wider), (Some(e), &term)]),
+        ((wider_share.max(term_share) + plain_share) / 2.0, [e, w], vec![(None, &plain), (Some(e), &term), (Some(w), &wider)])]
+    {
+        let out = alone(FitConfig { weak_refit_share: Some(share), weak_refits: order.to_vec(), ..c.clone() });
+        let listed: Vec<FieldFitted> = ran.iter().map(|(refit, f)| FieldFitted { refit: *refit, weak_share: f.summary.weak_share, winding_ambiguity: f.summary.winding_ambiguity }).collect();
+        assert_eq!(out.summary.fields_fitted, listed, "share {share}, {order:?}");
+        let (kept, best) = ran.iter().min_by(|a, b| ambiguity(a.1).total_cmp(&ambiguity(b.1))).expect("fields");
+        assert_eq!((&out.normals, out.summary.kept_refit, out.summary.weak_refit_kept), (&best.normals, *kept, kept.is_some()), "share {share}, {order:?}");
+        assert_eq!((out.summary.config.query_scale, out.summary.config.eikonal_weight), (best.summary.config.query_scale, best.summary.config.eikonal_weight));
+        assert_eq!((out.summary.steps_run, out.summary.rounds.len(), out.summary.weak_share), (100 * ran.len(), ran.len(), plain_share));
+    }
 }
 
 #[test]
@@ -488,3 +515,4 @@ fn degenerate_input_is_rejected() {
     let few: Vec<[f64; 3]> = (0..10).map(|i| [i as f64, (i * i) as f64, 1.0 / (1 + i) as f64]).collect();
     assert!(fit(&PointCloud::from_positions(few), &config(&[Task::Normals], 10), &|_: &Progress| {}, &CancelToken::new()).is_err());
 }
+

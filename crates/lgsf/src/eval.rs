@@ -95,10 +95,14 @@ struct ShapeResult {
     mean_confidence: Option<f64>,
     /// Share of points where the first field is weak.
     weak_share: Option<f64>,
-    /// Whether the cloud was fitted a second time because of it.
+    /// Whether the cloud was fitted again because of it.
     weak_refit: Option<bool>,
-    /// Whether the second field was kept.
+    /// Whether a refit's field was kept.
     weak_refit_kept: Option<bool>,
+    /// Which refit's field was kept (none: the first field's).
+    kept_refit: Option<lgsf_fit::WeakRefit>,
+    /// The winding ambiguity of every field fitted, the first then each refit.
+    field_ambiguities: Option<Vec<Option<f64>>>,
     /// How far the oriented cloud's winding number falls from inside or outside.
     winding_ambiguity: Option<f64>,
     chamfer_l1: Option<f64>,
@@ -202,6 +206,8 @@ fn evaluate_normals(args: &EvalArgs, config: &FitConfig, init: Option<&StoredFie
         weak_share: Some(out.summary.weak_share),
         weak_refit: Some(out.summary.weak_refit),
         weak_refit_kept: Some(out.summary.weak_refit_kept),
+        kept_refit: out.summary.kept_refit,
+        field_ambiguities: Some(out.summary.fields_fitted.iter().map(|f| f.winding_ambiguity).collect()),
         winding_ambiguity: out.summary.winding_ambiguity,
         ..ShapeResult::default()
     };
