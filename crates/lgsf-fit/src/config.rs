@@ -675,10 +675,12 @@ impl FitConfig {
                 jet_bias_field_excess: 0.001,
                 jet_blend_plane_neighbours: 10,
                 // a clean or low-noise cloud whose field flattened over more than a tenth of
-                // its points is fitted again with the eikonal term, and the field whose signs
-                // agree better with one closed surface is kept (BENCHMARKS.md, "Which of the
-                // two fields to keep")
+                // its points is fitted again with wider queries, and where that field is weak
+                // too, with the eikonal term at both spreads; the field whose signs agree best
+                // with one closed surface is kept (BENCHMARKS.md, "Which of the two fields to
+                // keep", "Three refits for a weak field")
                 weak_refit_share: Some(0.1),
+                weak_refits: vec![WeakRefit::Wider, WeakRefit::Eikonal, WeakRefit::WiderEikonal],
                 // last, a clean or low-noise wall the field merged into one sheet has its two
                 // sides face away from it (BENCHMARKS.md, "The gap about the zero set"); `fast`'s
                 // fields lie further from their points. On a noisy cloud a region of such points
@@ -1066,7 +1068,8 @@ mod tests {
         let c = FitConfig::from_params(&serde_json::json!({"weak_refit_share": 0.1})).unwrap();
         assert!(!c.refits_after(0.1), "at the share itself: no refit");
         assert!(c.refits_after(0.11), "above it: a refit");
-        assert_eq!(c.weak_refits, [WeakRefit::Eikonal], "today's one refit unless named");
+        assert_eq!(c.weak_refits, [WeakRefit::Wider, WeakRefit::Eikonal, WeakRefit::WiderEikonal], "`default`'s three");
+        assert_eq!(FitConfig::preset(Preset::Paper).weak_refits, [WeakRefit::Eikonal], "one refit unless named");
         assert!(FitConfig::from_params(&serde_json::json!({"weak_refit_share": 0.0})).unwrap().refits_after(0.01));
         assert!(!FitConfig::from_params(&serde_json::json!({"weak_refit_share": 0.0})).unwrap().refits_after(0.0), "share 0 refits a field with any weak point, not one with none");
         let budgeted = FitConfig::from_params(&serde_json::json!({"weak_refit_share": 0.1, "time_budget_s": 60.0})).unwrap();
