@@ -263,7 +263,10 @@ paths:
         for refits: weak_refits), weak_refit_kept (whether a refit's field, its signs
         agreeing better with one closed surface, gave the outputs), kept_refit (which refit
         did: eikonal, wider or wider_eikonal; null for the first field), fields_fitted (each
-        field fitted, the first then every refit: refit, weak_share, winding_ambiguity),
+        field fitted, the first then every refit: refit, from_first_field (whether the refit
+        started from the first field: weak_refit_warm_steps), weak_share,
+        winding_ambiguity), kept_field (the index in fields_fitted of the field that gave
+        the outputs),
         winding_ambiguity (mean distance of the oriented cloud's winding number from the
         nearer of 0 and 1 at probes away from the points; null without such probes),
         steps_run

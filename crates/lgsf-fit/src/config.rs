@@ -76,7 +76,8 @@ pub enum Init {
     Meta,
 }
 
-/// A refit of a field that came out weak (`FitConfig::weak_refits`), from the first fit's start.
+/// A refit of a field that came out weak (`FitConfig::weak_refits`), from the first fit's start
+/// or from the first field (`FitConfig::weak_refit_warm_steps`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum WeakRefit {
@@ -220,6 +221,16 @@ pub struct FitConfig {
     /// two spacings thick, and not those of fins under a spacing or of fields flat over the
     /// whole shape (BENCHMARKS.md, "Wider queries for a field that flattened").
     pub weak_refit_query_scale: f64,
+    /// Run the refits (`weak_refits`, the same rule) from the first field first, each for this
+    /// many steps (at most the first fit's; peak rate `weak_refit_warm_learning_rate`, the
+    /// warm-up's share of the steps kept), and from the first fit's start only where none of
+    /// them came out less ambiguous than the first field; `None` refits from the start only.
+    /// A refit from the first field keeps what that field got right at a fraction of a fit's
+    /// steps, and also the thin parts it merged (BENCHMARKS.md, "Refits from the first
+    /// field").
+    pub weak_refit_warm_steps: Option<usize>,
+    /// Peak learning rate of a refit from the first field (`weak_refit_warm_steps`).
+    pub weak_refit_warm_learning_rate: f64,
     /// Differentiate L_d through n_p, the field's normal at each query's nearest raw point
     /// (one more backward pass per step); false holds n_p constant within each step.
     pub near_normal_gradient: bool,
@@ -503,6 +514,8 @@ impl FitConfig {
             // weak as the weak-field sign rule counts it
             weak_refit_floor: crate::orientation::WEAK_FIELD_GRADIENT,
             weak_refit_query_scale: 0.5,
+            weak_refit_warm_steps: None,
+            weak_refit_warm_learning_rate: 2e-3,
             near_normal_gradient: false,
             rho: 60.0,
             learning_rate: 1e-3,
@@ -813,6 +826,10 @@ impl FitConfig {
         if !warm_ok {
             return fail("warm_start_max_iter must be at least 1 and warm_start_learning_rate in (0, 1)");
         }
+        let warm_refit_ok = self.weak_refit_warm_steps != Some(0) && self.weak_refit_warm_learning_rate > 0.0 && self.weak_refit_warm_learning_rate < 1.0;
+        if !warm_refit_ok {
+            return fail("weak_refit_warm_steps must be at least 1 and weak_refit_warm_learning_rate in (0, 1)");
+        }
         if self.time_budget_s.is_some_and(|s| !(s > 0.0 && s <= MAX_TIME_BUDGET_S)) {
             return fail(&format!("time_budget_s must be a positive number of seconds, at most {MAX_TIME_BUDGET_S}"));
         }
@@ -944,13 +961,24 @@ impl FitConfig {
 
     /// The configuration of the refit `refit`: the eikonal term on at `weak_refit_weight` with
     /// floor `weak_refit_floor` where it has the term, the queries spread by
-    /// `weak_refit_query_scale` where it is wider.
-    pub fn weak_refit(&self, refit: WeakRefit) -> Self {
+    /// `weak_refit_query_scale` where it is wider, and `weak_refit_warm_steps`' schedule for a
+    /// refit from the first field.
+    pub fn weak_refit(&self, refit: WeakRefit, from_first_field: bool) -> Self {
         let (eikonal, wider) = (refit.has_term(), refit != WeakRefit::Eikonal);
+        let (max_iter, warm_up, learning_rate) = match self.weak_refit_warm_steps.filter(|_| from_first_field) {
+            Some(steps) => {
+                let steps = steps.min(self.max_iter);
+                (steps, scaled_warm_up(self.warm_up, self.max_iter, steps), self.weak_refit_warm_learning_rate)
+            }
+            None => (self.max_iter, self.warm_up, self.learning_rate),
+        };
         Self {
             eikonal_weight: if eikonal { self.weak_refit_weight } else { self.eikonal_weight },
             eikonal_floor: if eikonal { self.weak_refit_floor } else { self.eikonal_floor },
             query_scale: if wider { self.weak_refit_query_scale } else { self.query_scale },
+            max_iter,
+            warm_up,
+            learning_rate,
             ..self.clone()
         }
     }
@@ -1092,11 +1120,11 @@ mod tests {
     #[test]
     fn each_refit_changes_the_term_or_the_spread_it_names_and_nothing_else() {
         let c = FitConfig::from_params(&serde_json::json!({"weak_refit_share": 0.1, "weak_refit_weight": 0.2, "weak_refit_floor": 0.4, "weak_refit_query_scale": 0.6,
-            "weak_refits": ["wider", "wider_eikonal", "eikonal"]}))
+            "weak_refits": ["wider", "wider_eikonal", "eikonal"], "weak_refit_warm_steps": null}))
         .unwrap();
         assert_eq!((c.query_scale, c.eikonal_weight, c.eikonal_floor), (0.3, 0.0, 1.0), "the first fit as the preset's");
         let changed = |r: WeakRefit| {
-            let refit = c.weak_refit(r);
+            let refit = c.weak_refit(r, false);
             let (q, w, f) = (refit.query_scale, refit.eikonal_weight, refit.eikonal_floor);
             assert_eq!(FitConfig { query_scale: c.query_scale, eikonal_weight: c.eikonal_weight, eikonal_floor: c.eikonal_floor, ..refit }, c, "{r:?}: nothing else changes");
             (q, w, f)
@@ -1104,6 +1132,24 @@ mod tests {
         assert_eq!(changed(WeakRefit::Eikonal), (0.3, 0.2, 0.4));
         assert_eq!(changed(WeakRefit::Wider), (0.6, 0.0, 1.0));
         assert_eq!(changed(WeakRefit::WiderEikonal), (0.6, 0.2, 0.4));
+    }
+
+    #[test]
+    fn a_refit_from_the_first_field_runs_its_own_schedule() {
+        let c = FitConfig::from_params(&serde_json::json!({"weak_refit_warm_steps": 14_000, "weak_refit_warm_learning_rate": 4e-3})).unwrap();
+        assert_eq!((c.max_iter, c.warm_up, c.learning_rate), (35_000, 3_500, 2e-3), "the first fit as the preset's");
+        for refit in [WeakRefit::Wider, WeakRefit::Eikonal, WeakRefit::WiderEikonal] {
+            let r = c.weak_refit(refit, true);
+            assert_eq!((r.max_iter, r.warm_up, r.learning_rate), (14_000, 1_400, 4e-3), "{refit:?}: the warm-up's share kept");
+            let fresh = FitConfig { weak_refit_warm_steps: None, ..c.clone() };
+            assert_eq!(FitConfig { max_iter: c.max_iter, warm_up: c.warm_up, learning_rate: c.learning_rate, weak_refit_warm_steps: None, ..r }, fresh.weak_refit(refit, true), "{refit:?}: nothing else");
+            assert_eq!(c.weak_refit(refit, false), FitConfig { weak_refit_warm_steps: c.weak_refit_warm_steps, ..fresh.weak_refit(refit, false) }, "{refit:?}: from the start, the first fit's schedule");
+        }
+        let noisy = c.adapted_to_noise(1.0).weak_refit(WeakRefit::Wider, true);
+        assert_eq!((noisy.max_iter, noisy.warm_up), (8_500, 850), "at most the first fit's steps");
+        for bad in [serde_json::json!({"weak_refit_warm_steps": 0}), serde_json::json!({"weak_refit_warm_learning_rate": 0.0}), serde_json::json!({"weak_refit_warm_learning_rate": 1.0})] {
+            assert!(FitConfig::from_params(&bad).is_err(), "{bad}");
+        }
     }
 
     #[test]

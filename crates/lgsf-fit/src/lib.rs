@@ -151,6 +151,8 @@ pub struct FitSummary {
     pub kept_refit: Option<WeakRefit>,
     /// Every field fitted, the first then each refit in order, with what chose among them.
     pub fields_fitted: Vec<FieldFitted>,
+    /// Which of `fields_fitted` gave the outputs (0: the first field).
+    pub kept_field: usize,
     /// How far the oriented cloud's winding number falls from a clear inside or outside, at
     /// probes away from the points (mean distance from the nearer of 0 and 1): near 0 where
     /// the signs agree with one closed surface, higher where regions face the wrong way; above
@@ -177,6 +179,9 @@ pub struct FitSummary {
 pub struct FieldFitted {
     /// The refit that made it; `None` for the first field.
     pub refit: Option<WeakRefit>,
+    /// Whether the refit started from the first field (`FitConfig::weak_refit_warm_steps`)
+    /// rather than from the first fit's start.
+    pub from_first_field: bool,
     /// Share of the points where its |grad f| is below `FitConfig::weak_refit_floor`.
     pub weak_share: f64,
     /// `winding_ambiguity` of its oriented normals.

@@ -117,7 +117,7 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
     };
     let inlier_views = viewpoints.as_ref().map(|v| split(v, false));
     // each refit (`weak_refits`) starts again from here, so that it is the fit it would have
-    // been with its changes from the start
+    // been with its changes from the start (or from the first field, with its changes)
     let fresh_rng = rng.clone();
     let input = FitInput::new(&unit, config, &mut stages, &mut rng)?;
     // measured on the points the field is fitted to, so at the spacing the fit sees
@@ -132,26 +132,40 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
         Ok(Candidate::of(field, config, &unit, inlier_views.as_deref()))
     })?;
     let weak_share = share_below(&first.own.gradient_norm, config.weak_refit_floor);
-    let mut fields_fitted = vec![FieldFitted { refit: None, weak_share, winding_ambiguity: first.winding_ambiguity }];
-    let (mut chosen, mut kept_refit) = (first, None);
-    for &refit in &config.weak_refits {
-        // a field with the eikonal term does not say whether the field held (`weak_refits`)
-        if fields_fitted.iter().any(|f| !f.refit.is_some_and(WeakRefit::has_term) && !config.refits_after(f.weak_share)) {
+    let mut fields_fitted = vec![FieldFitted { refit: None, from_first_field: false, weak_share, winding_ambiguity: first.winding_ambiguity }];
+    // refits from the first field (`weak_refit_warm_steps`) first, where asked for; from the
+    // start where none of them came out less ambiguous than the first field
+    let first_net = config.weak_refit_warm_steps.map(|_| first.field.net.clone());
+    let passes = if first_net.is_some() { &[true, false][..] } else { &[false][..] };
+    let (mut chosen, mut kept_field) = (first, 0);
+    for &from_first_field in passes {
+        if kept_field > 0 {
             break;
         }
-        let refit_config = config.weak_refit(refit);
-        rng = fresh_rng.clone();
-        let input = FitInput::new(&unit, &refit_config, &mut stages, &mut rng)?;
-        let field = fit_field(input, &refit_config, init, training_rounds, &mut stages, cancel, &mut rng)?;
-        training.push(field.round.clone());
-        let candidate = stages.run(Stage::Inference, |_| Ok(Candidate::of(field, &refit_config, &unit, inlier_views.as_deref())))?;
-        fields_fitted.push(FieldFitted { refit: Some(refit), weak_share: share_below(&candidate.own.gradient_norm, config.weak_refit_floor), winding_ambiguity: candidate.winding_ambiguity });
-        // a refit can leave a field's signs worse (BENCHMARKS.md, "Which of the two fields to
-        // keep"): it is kept where its signs agree better with one closed surface
-        if keeps_second(chosen.winding_ambiguity, candidate.winding_ambiguity) {
-            (chosen, kept_refit) = (candidate, Some(refit));
+        let pass_begins = fields_fitted.len();
+        for &refit in &config.weak_refits {
+            // a field with the eikonal term does not say whether the field held (`weak_refits`)
+            let mut this_pass = std::iter::once(&fields_fitted[0]).chain(&fields_fitted[pass_begins..]);
+            if this_pass.any(|f| !f.refit.is_some_and(WeakRefit::has_term) && !config.refits_after(f.weak_share)) {
+                break;
+            }
+            let refit_config = config.weak_refit(refit, from_first_field);
+            rng = fresh_rng.clone();
+            let input = FitInput::new(&unit, &refit_config, &mut stages, &mut rng)?;
+            let start = if from_first_field { first_net.as_ref() } else { init };
+            let field = fit_field(input, &refit_config, start, training_rounds, &mut stages, cancel, &mut rng)?;
+            training.push(field.round.clone());
+            let candidate = stages.run(Stage::Inference, |_| Ok(Candidate::of(field, &refit_config, &unit, inlier_views.as_deref())))?;
+            let refit_weak_share = share_below(&candidate.own.gradient_norm, config.weak_refit_floor);
+            fields_fitted.push(FieldFitted { refit: Some(refit), from_first_field, weak_share: refit_weak_share, winding_ambiguity: candidate.winding_ambiguity });
+            // a refit can leave a field's signs worse (BENCHMARKS.md, "Which of the two fields
+            // to keep"): it is kept where its signs agree better with one closed surface
+            if keeps_second(chosen.winding_ambiguity, candidate.winding_ambiguity) {
+                (chosen, kept_field) = (candidate, fields_fitted.len() - 1);
+            }
         }
     }
+    let kept_refit = fields_fitted[kept_field].refit;
     stages.report(Stage::Inference, 1, 1, None);
     let Candidate { config, field, own, inward, oriented, winding_ambiguity } = chosen;
     let config = &config;
@@ -244,8 +258,9 @@ pub(crate) fn run(cloud: &PointCloud, config: &FitConfig, init: Option<&StoredFi
             zero_set_side_turns,
             weak_share,
             weak_refit,
-            weak_refit_kept: kept_refit.is_some(),
+            weak_refit_kept: kept_field > 0,
             kept_refit,
+            kept_field,
             fields_fitted,
             winding_ambiguity,
             mean_confidence,

@@ -350,13 +350,49 @@ fn refits_run_in_order_while_the_fields_without_the_term_are_weak_and_the_least_
         ((wider_share.max(term_share) + plain_share) / 2.0, [e, w], vec![(None, &plain), (Some(e), &term), (Some(w), &wider)])]
     {
         let out = alone(FitConfig { weak_refit_share: Some(share), weak_refits: order.to_vec(), ..c.clone() });
-        let listed: Vec<FieldFitted> = ran.iter().map(|(refit, f)| FieldFitted { refit: *refit, weak_share: f.summary.weak_share, winding_ambiguity: f.summary.winding_ambiguity }).collect();
+        let listed: Vec<FieldFitted> = ran.iter().map(|(refit, f)| FieldFitted { refit: *refit, from_first_field: false, weak_share: f.summary.weak_share, winding_ambiguity: f.summary.winding_ambiguity }).collect();
         assert_eq!(out.summary.fields_fitted, listed, "share {share}, {order:?}");
         let (kept, best) = ran.iter().min_by(|a, b| ambiguity(a.1).total_cmp(&ambiguity(b.1))).expect("fields");
         assert_eq!((&out.normals, out.summary.kept_refit, out.summary.weak_refit_kept), (&best.normals, *kept, kept.is_some()), "share {share}, {order:?}");
         assert_eq!((out.summary.config.query_scale, out.summary.config.eikonal_weight), (best.summary.config.query_scale, best.summary.config.eikonal_weight));
         assert_eq!((out.summary.steps_run, out.summary.rounds.len(), out.summary.weak_share), (100 * ran.len(), ran.len(), plain_share));
     }
+}
+
+/// With `weak_refit_warm_steps` the refits run first from the first field, each the fit from
+/// that field (as `--init-from` it, with the refit's changes) for those steps at
+/// `weak_refit_warm_learning_rate`; only where none of them came out less ambiguous than the
+/// first field do they run again from the start. Of all the fields the least ambiguous is kept.
+#[test]
+fn refits_start_from_the_first_field_and_from_the_start_only_where_that_did_not_help() {
+    let (cloud, _) = bowl(2000, 5);
+    let c = FitConfig { weak_refit_floor: 1.0, weak_refit_query_scale: 0.05, weak_refits: vec![WeakRefit::Wider], ..config(&[Task::Normals], 100) };
+    let alone = |c: &FitConfig, init: Option<&lgsf_fit::StoredField>| fit_from(&cloud, c, init, &|_: &Progress| {}, &CancelToken::new()).unwrap();
+    let first = alone(&c, None);
+    let stored = field_from_bytes(&field_to_bytes(&first.field.net, &first.field.normalization, &Default::default()).unwrap()).unwrap();
+    let from_start = alone(&FitConfig { query_scale: 0.05, ..c.clone() }, None);
+    let entry = |refit, from_first_field, f: &FitOutput| FieldFitted { refit, from_first_field, weak_share: f.summary.weak_share, winding_ambiguity: f.summary.winding_ambiguity };
+    let ambiguity = |f: &FitOutput| f.summary.winding_ambiguity.expect("probes clear of the points");
+    let mut helped_or_not = Vec::new();
+    for (steps, rate) in [(60, 3e-3), (90, 1e-2)] {
+        let warm = FitConfig { weak_refit_share: Some(0.0), weak_refit_warm_steps: Some(steps), weak_refit_warm_learning_rate: rate, ..c.clone() };
+        let out = alone(&warm, None);
+        let from_first = alone(&FitConfig { query_scale: 0.05, warm_start_max_iter: steps, warm_start_learning_rate: rate, ..c.clone() }, Some(&stored));
+        let helped = ambiguity(&from_first) < ambiguity(&first);
+        let mut fields = vec![(entry(None, false, &first), &first), (entry(Some(WeakRefit::Wider), true, &from_first), &from_first)];
+        if !helped {
+            fields.push((entry(Some(WeakRefit::Wider), false, &from_start), &from_start));
+        }
+        assert_eq!(out.summary.fields_fitted, fields.iter().map(|f| f.0).collect::<Vec<_>>(), "{steps} steps at {rate}");
+        let kept = (0..fields.len()).min_by(|&a, &b| ambiguity(fields[a].1).total_cmp(&ambiguity(fields[b].1))).expect("fields");
+        assert_eq!((out.summary.kept_field, &out.normals), (kept, &fields[kept].1.normals), "{steps} steps at {rate}");
+        assert_eq!((out.summary.steps_run, out.summary.rounds[1].max_iter), (100 + steps + if helped { 0 } else { 100 }, steps));
+        helped_or_not.push(helped);
+    }
+    assert_eq!(helped_or_not, [true, false], "both ways exercised");
+    // never more steps than the first fit's
+    let long = FitConfig { weak_refit_warm_steps: Some(1_000), ..c.clone() };
+    assert_eq!((long.weak_refit(WeakRefit::Eikonal, true).max_iter, long.weak_refit(WeakRefit::Eikonal, true).warm_up), (100, c.warm_up));
 }
 
 #[test]
@@ -515,4 +551,3 @@ fn degenerate_input_is_rejected() {
     let few: Vec<[f64; 3]> = (0..10).map(|i| [i as f64, (i * i) as f64, 1.0 / (1 + i) as f64]).collect();
     assert!(fit(&PointCloud::from_positions(few), &config(&[Task::Normals], 10), &|_: &Progress| {}, &CancelToken::new()).is_err());
 }
-
