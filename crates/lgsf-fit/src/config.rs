@@ -965,21 +965,15 @@ impl FitConfig {
     /// refit from the first field.
     pub fn weak_refit(&self, refit: WeakRefit, from_first_field: bool) -> Self {
         let (eikonal, wider) = (refit.has_term(), refit != WeakRefit::Eikonal);
-        let (max_iter, warm_up, learning_rate) = match self.weak_refit_warm_steps.filter(|_| from_first_field) {
-            Some(steps) => {
-                let steps = steps.min(self.max_iter);
-                (steps, scaled_warm_up(self.warm_up, self.max_iter, steps), self.weak_refit_warm_learning_rate)
-            }
-            None => (self.max_iter, self.warm_up, self.learning_rate),
-        };
-        Self {
+        let changed = Self {
             eikonal_weight: if eikonal { self.weak_refit_weight } else { self.eikonal_weight },
             eikonal_floor: if eikonal { self.weak_refit_floor } else { self.eikonal_floor },
             query_scale: if wider { self.weak_refit_query_scale } else { self.query_scale },
-            max_iter,
-            warm_up,
-            learning_rate,
             ..self.clone()
+        };
+        match self.weak_refit_warm_steps.filter(|_| from_first_field) {
+            Some(steps) => changed.rescheduled(steps.min(self.max_iter), self.weak_refit_warm_learning_rate),
+            None => changed,
         }
     }
 
@@ -998,9 +992,14 @@ impl FitConfig {
     /// The configuration of a fit that starts from an earlier field: `warm_start_max_iter`
     /// steps, the warm-up's share of them kept, peak rate `warm_start_learning_rate`.
     pub fn warm_started(&self) -> Self {
-        let max_iter = self.warm_start_max_iter;
+        self.rescheduled(self.warm_start_max_iter, self.warm_start_learning_rate)
+    }
+
+    /// This configuration run for `max_iter` steps at peak rate `learning_rate`, the warm-up's
+    /// share of the steps kept.
+    fn rescheduled(&self, max_iter: usize, learning_rate: f64) -> Self {
         let warm_up = scaled_warm_up(self.warm_up, self.max_iter, max_iter);
-        Self { max_iter, warm_up, learning_rate: self.warm_start_learning_rate, ..self.clone() }
+        Self { max_iter, warm_up, learning_rate, ..self.clone() }
     }
 
     /// The threads a fit runs on: `threads`, or every core when it is 0.
